@@ -4,7 +4,8 @@
  * runs; built with -ffp-contract=off and no fast-math for exactly that reason.
  * Chipmunk and pymunk.batch functions come in as pointers from pymunk's own cffi module:
  * nothing here links against pymunk. Batch records: arbiters [impulse(2) normal(2)
- * point_a(2) point_b(2)] with body ids in pairs; bodies [angle x y]. */
+ * point_a_1(2) point_b_1(2) point_a_2(2) point_b_2(2)] with ints [body a, body b, contact count];
+ * bodies [angle x y]. */
 #include <math.h>
 #include <stdint.h>
 
@@ -71,7 +72,7 @@ static void sole_loads(const sim2d_plane *p, double inv_dt, double load[2], doub
     int have_frames = 0;
     double fx[2] = {0, 0}, fy[2] = {0, 0}, c[2] = {0, 0}, sn[2] = {0, 0};
     load[0] = load[1] = plus[0] = plus[1] = 0.0;
-    for (int k = 0; k < p->arb_ints->num; k += 2) {
+    for (int k = 0; k < p->arb_ints->num; k += 3) {   /* ints: body a, body b, contact count */
         const uintptr_t a = ids[k], b = ids[k + 1];
         int side;
         if (a == p->foot_id[0] || b == p->foot_id[0]) side = 0;
@@ -84,9 +85,13 @@ static void sole_loads(const sim2d_plane *p, double inv_dt, double load[2], doub
             }
             have_frames = 1;
         }
-        const double *f = arb + (int64_t)(k / 2) * p->arb_stride;
+        const double *f = arb + (int64_t)(k / 3) * p->arb_stride;
         const double n = fabs(f[0] * f[2] + f[1] * f[3]) * inv_dt;
-        const double u = (0.5 * (f[4] + f[6]) - fx[side]) * c[side] + (0.5 * (f[5] + f[7]) - fy[side]) * sn[side];
+        double u = (0.5 * (f[4] + f[6]) - fx[side]) * c[side] + (0.5 * (f[5] + f[7]) - fy[side]) * sn[side];
+        if (ids[k + 2] == 2) {   /* two-point contact: its impulse shared equally */
+            const double u2 = (0.5 * (f[8] + f[10]) - fx[side]) * c[side] + (0.5 * (f[9] + f[11]) - fy[side]) * sn[side];
+            u = 0.5 * (u + u2);
+        }
         double share = (u + half) * inv_span;
         share = share < 0.0 ? 0.0 : (share > 1.0 ? 1.0 : share);
         load[side] += n;

@@ -24,8 +24,8 @@ class GaitParams:
     hip_height_m: float = 0.138      # ankle axis below the hip axis, standing (knees bent)
     step_m: float = 0.040            # ankle-to-ankle distance of a step
     lift_m: float = 0.015            # swing foot lift
-    lean_deg: float = 3.0            # sideways lean over the support foot
-    start_lean_deg: float = 3.0      # lean of phase 1 (weight onto the right foot)
+    lean_deg: float = 2.5            # sideways lean over the support foot
+    start_lean_deg: float = 2.5      # lean of phase 1 (weight onto the right foot)
     double_lean_deg: float | None = None  # lean of the double-support phases 4 and 7
                                           # (toward the next support foot; None = lean_deg)
 

@@ -44,17 +44,25 @@ SOLE_FRICTION = 1.0
 # loaded rubber sole's rounded pressure profile): the contact, and with it the ZMP, rolls
 # continuously across the sole as the foot tips, instead of jumping to one of two corners.
 # 0 = a flat sole on two corner contacts. Value: docs/sim2d.md, "Sole shape".
-SOLE_EDGE_RISE_M = 0.0          # lateral plane: the -x/+x edges
-SOLE_TOE_HEEL_RISE_M: float | None = None  # sagittal plane: toe and heel (None: as lateral)
+SOLE_EDGE_RISE_M = 0.004        # lateral plane: the -x/+x edges
+SOLE_TOE_HEEL_RISE_M: float | None = 0.004  # sagittal plane: toe and heel (None: as lateral)
 SOLE_ARC_VERTICES = 11
-VELOCITY_KEPT_PER_S = 1.0        # pymunk space damping: 1.0 = none
+# pymunk space damping, the share of every body's velocity kept after one second (1.0 = none).
+# Stands in for what the rigid model lacks: the servos' gear friction and back-EMF braking and
+# the rubber sole's hysteresis. Without it the sway never loses energy, the open-loop gait has
+# no stable limit cycle and one odd action can make the robot fall 150 phases later, which no
+# learner over the ZMP state could attribute (docs/sim2d.md, "Learnability").
+VELOCITY_KEPT_PER_S = 0.3
 JOINT_ERROR_LEFT_PER_S = 1e-9    # pivots: correct a displaced anchor within ~50 ms
 RIGHT, LEFT = 0, 1
 SIDES = ("r", "l")
 _ARB_FIELDS = (batch.ArbiterFields.BODY_A_ID | batch.ArbiterFields.BODY_B_ID
                | batch.ArbiterFields.TOTAL_IMPULSE | batch.ArbiterFields.NORMAL
-               | batch.ArbiterFields.POINT_A_1 | batch.ArbiterFields.POINT_B_1)
+               | batch.ArbiterFields.CONTACT_COUNT
+               | batch.ArbiterFields.POINT_A_1 | batch.ArbiterFields.POINT_B_1
+               | batch.ArbiterFields.POINT_A_2 | batch.ArbiterFields.POINT_B_2)
 _ARB_STRIDE = batch.get_arbiter_layout(_ARB_FIELDS).float_stride
+_ARB_INT_STRIDE = batch.get_arbiter_layout(_ARB_FIELDS).int_stride  # body a, body b, count
 _BODY_FIELDS = batch.BodyFields.ANGLE | batch.BodyFields.POSITION
 _cp_space_step = _cffi_lib.cpSpaceStep
 _set_anchor_a = _cffi_lib.cpPivotJointSetAnchorA
@@ -235,8 +243,8 @@ class Plane:
         plus = [0.0, 0.0]
         frames = None
         o = -_ARB_STRIDE
-        for k in range(0, len(ints), 2):
-            o += _ARB_STRIDE  # record: impulse(2) normal(2) point_a(2) point_b(2)
+        for k in range(0, len(ints), _ARB_INT_STRIDE):
+            o += _ARB_STRIDE  # record: impulse(2) normal(2) point_a_1(2) point_b_1(2) a_2(2) b_2(2)
             a, b = ints[k], ints[k + 1]
             if a == id_r or b == id_r:
                 side = RIGHT
@@ -250,8 +258,13 @@ class Plane:
                           (st[rl + 1], st[rl + 2], math.cos(st[rl]), math.sin(st[rl])))
             fx, fy, c, sn = frames[side]
             n = abs(floats[o] * floats[o + 2] + floats[o + 1] * floats[o + 3]) * inv_dt
-            # contact point along the sole, from the ankle (the foot's origin)
+            # contact point along the sole, from the ankle (the foot's origin); a two-point
+            # contact (a rocker sole's facet flat on the ground) shares its impulse equally,
+            # as the batch read gives one impulse per arbiter
             u = (0.5 * (floats[o + 4] + floats[o + 6]) - fx) * c + (0.5 * (floats[o + 5] + floats[o + 7]) - fy) * sn
+            if ints[k + 2] == 2:
+                u2 = (0.5 * (floats[o + 8] + floats[o + 10]) - fx) * c + (0.5 * (floats[o + 9] + floats[o + 11]) - fy) * sn
+                u = 0.5 * (u + u2)
             share = (u + half) * inv_span
             share = 0.0 if share < 0.0 else (1.0 if share > 1.0 else share)
             load[side] += n

@@ -81,19 +81,20 @@ def test_reward_is_eq9():
     assert reward_eq9(chain.Perception(0, 81, 0, 0, True), 2, 0.3) == -10.0
 
 
-def test_the_open_loop_gait_walks_forward_and_falls_sometimes():
-    """The tuned keyframes walk a few steps with any constant action (something to learn)."""
-    outcomes = []
-    for a in (0, 4, 8, 12):
+def test_the_open_loop_gait_walks_with_some_constant_actions_and_falls_with_others():
+    """Something to learn: N_long (5) walks 120 phases forward, W_short (8) falls within a few
+    cycles of the gait, and the fall comes from the action, not from the start."""
+    outcomes = {}
+    for a in (5, 8):
         env = BioloidEnv("flat")
         env.reset(seed=0)
         for n in range(1, 121):
             _, _, term, _, info = env.step({"action": a, "bias_cdeg": ZERO_BIAS})
             if term:
                 break
-        outcomes.append((n, info["distance_m"], term))
-    assert all(n >= 10 and d > 0.05 for n, d, _ in outcomes), outcomes   # a few steps forward
-    assert any(term for _, _, term in outcomes), outcomes                # and it can fall
+        outcomes[a] = (n, info["distance_m"], term)
+    assert outcomes[5][0] == 120 and not outcomes[5][2] and outcomes[5][1] > 1.0, outcomes
+    assert outcomes[8][2] and 7 <= outcomes[8][0] <= 30, outcomes
 
 
 def test_the_seesaw_board_passes_fig10s_three_stages():
@@ -101,7 +102,7 @@ def test_the_seesaw_board_passes_fig10s_three_stages():
     env.reset(seed=0)
     stages = set()
     for _ in range(100):
-        _, _, term, _, info = env.step({"action": 12, "bias_cdeg": ZERO_BIAS})
+        _, _, term, _, info = env.step({"action": 0, "bias_cdeg": ZERO_BIAS})   # E_short
         stages.add(info["board_stage"])
         if term:
             break
@@ -143,7 +144,7 @@ def test_a_good_action_walks_the_whole_300_phase_episode_on_flat_ground():
     env = gym.make("sim2d/BioloidFlat-v0")
     env.reset(seed=0)
     for n in range(1, 400):
-        _, _, term, trunc, info = env.step({"action": 12, "bias_cdeg": ZERO_BIAS})  # S_short
+        _, _, term, trunc, info = env.step({"action": 5, "bias_cdeg": ZERO_BIAS})  # N_long
         if term or trunc:
             break
     assert trunc and not term and n == 300

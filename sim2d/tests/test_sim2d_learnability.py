@@ -40,7 +40,7 @@ def test_a_blind_env_reports_one_state_until_it_falls():
 def test_the_figures_describe_the_profile_gait():
     r = LB.measure(random_episodes=3)
     assert len(r["const"]) == len(P.ACTIONS_NAMES) == len(r["const_distance_m"])
-    assert r["const"][12] == LB.FLAT_PHASES and r["const_distance_m"][12] > 1.0  # S_short walks
+    assert r["const"][5] == LB.FLAT_PHASES and r["const_distance_m"][5] > 1.0    # N_long walks
     assert min(r["const"]) < LB.FLAT_PHASES                                      # others fall
     assert 0.0 <= r["edge_share"] <= 1.0 and len(r["columns"]) == P.STATE_GRID_COLS
     assert 0 < r["random_mean"] <= LB.FLAT_PHASES

@@ -4,7 +4,7 @@
 
 #include <stdint.h>
 
-#define BQ_PROFILE_HASH 0x496F6C3Au
+#define BQ_PROFILE_HASH 0x399A5EC8u
 
 #define BQ_ROBOT_NAME "bioloid-humanoid-a"
 #define BQ_ROBOT_MASS_G 1910u

@@ -49,6 +49,8 @@ class CAQConfig(DAQConfig):
     max_mean_step: float = 1.0
     """Cap on beta_m*|dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move
     Bm six times past the sampled B; capping the factor at 1 makes Eq. 6 move Bm at most onto B."""
+    signed_mean: float = 0.0
+    """EXPERIMENT: 1 = move Bm away from B when dQ < 0."""
 
 
 class CAQ:
@@ -68,10 +70,13 @@ class CAQ:
         """Bv [phase-1][action][element] in deg^2 (Eq. 8), the table file's layout."""
         return np.repeat(np.array(self._bv)[:, :, None], ELEMENTS, axis=2)
 
-    def act(self, obs: dict, episode: int, rng: EpisodeDraws) -> Decision:
+    def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        explored = explore(rng, episode, self.config.decay_T)
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state])
+        explored = not greedy_only and explore(rng, episode, self.config.decay_T)
+        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], rng)
+        if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
+            bias = self.bias_mean_cdeg[phase - 1, a].copy()
+            return Decision({"action": a, "bias_cdeg": bias}, False, a, bias)
         # Eq. 4: B ~ N(Bm, Bv) per element, drawn for the chosen action on every step, and kept
         # within the bias limit (so Eq. 6, a step of at most 1 toward B, keeps Bm within it too).
         limit = self.config.bm_limit_cdeg
@@ -89,6 +94,8 @@ class CAQ:
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = min(beta_m * abs(dq), c.max_mean_step)
+        if c.signed_mean and dq < 0:
+            step = -step
         bm = self.bias_mean_cdeg[p, a]
         bm += step * (decision.bias_cdeg - bm)                                         # Eq. 6
         bv = self._bv[p][a]

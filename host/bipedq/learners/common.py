@@ -104,9 +104,16 @@ def explore(rng: EpisodeDraws, episode: int, decay_T: float) -> bool:
     return rng.random() > greedy_probability(episode, decay_T)
 
 
-def greedy(q_row: np.ndarray) -> int:
-    """argmax with ties to the lowest index, as bipedq.chain.greedy_action and the firmware."""
-    return int(q_row.argmax())      # the method: a third of np.argmax's call cost
+def greedy(q_row: np.ndarray, rng: EpisodeDraws) -> int:
+    """argmax, ties broken at random. A row the robot has not learned yet holds q_init in every
+    entry; reading that as "the lowest index is best" would hand an untrained learner one fixed
+    action everywhere (on sim2d's flat ground E_short, which happens to walk), so the learner
+    draws among the tied best instead. The exported table separates ties below its greedy
+    action (trainer._separate_greedy) for the firmware's lowest-index rule."""
+    values = q_row.tolist()
+    best = max(values)
+    ties = [i for i, v in enumerate(values) if v == best]
+    return ties[0] if len(ties) == 1 else ties[int(rng.random() * len(ties))]
 
 
 def row_max(q_row: np.ndarray) -> float:
@@ -124,7 +131,8 @@ def random_index(rng: EpisodeDraws, n: int) -> int:
 class Learner(Protocol):
     """What the episode loop needs from a learner."""
 
-    def act(self, obs: dict, episode: int, rng: EpisodeDraws) -> "Decision": ...
+    def act(self, obs: dict, episode: int, rng: EpisodeDraws,
+            greedy_only: bool = False) -> "Decision": ...
 
     def learn(self, obs: dict, decision: "Decision", reward: float, next_obs: dict,
               terminal: bool) -> None: ...
@@ -153,11 +161,23 @@ def run_episode(env, learner: Learner, episode: int, seed: int, max_steps: int,
                 learn: bool = True) -> EpisodeResult:
     """Algorithms 1 and 2's inner loop: perceive s, act, observe r and s', update, s <- s',
     until a fall or max_steps phases."""
-    rng = episode_rng(seed, episode)
+    return _episode(env, learner, episode, seed, max_steps, episode_rng(seed, episode), learn, False)
+
+
+def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: int) -> EpisodeResult:
+    """One episode of the learner's policy as the firmware runs it: the greedy action (the
+    experience's, for KTL) with its bias mean, no exploration and no learning. Its own random
+    stream (ties between equal Q values), so evaluating never changes the training run."""
+    rng = EpisodeDraws(np.random.default_rng([seed, episode, 2]))
+    return _episode(env, learner, episode, seed, max_steps, rng, False, True)
+
+
+def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
+             learn: bool, greedy_only: bool) -> EpisodeResult:
     obs, info = env.reset(seed=env_seed(seed, episode))
     total, randoms, steps, fallen, distance = 0.0, 0, 0, False, 0.0
     while steps < max_steps:
-        decision = learner.act(obs, episode, rng)
+        decision = learner.act(obs, episode, rng, greedy_only)
         next_obs, reward, terminated, truncated, info = env.step(decision.env_action)
         steps += 1
         fallen = bool(info.get("fallen", terminated))

@@ -27,10 +27,12 @@ class DAQConfig:
     0.02% at 2500: exploration fades over the first ~1500 of the paper's 2500 episodes, which
     fits its curves (slopes reach 100 steps near episode 2100, once exploration is rare). Short
     runs scale it down with their episode count (configs/*.toml, tests)."""
-    q_init: float = 0.0
-    """Initial Q of every entry (Algorithm 1: "arbitrarily"). 0 is optimistic (rewards are
-    <= 0), so untried actions look best and get tried; -10 (a fall) would make the learner
-    keep the first action that did not fall."""
+    q_init: float = -10.0
+    """Initial Q of every entry (Algorithm 1: "arbitrarily"): the value of a fall. Rewards are
+    <= 0, so 0 would be optimistic: every untried entry looks best and the greedy policy keeps
+    turning off a walking gait to try one of 16 x 82 x 7 untried entries (measured on sim2d: 300
+    episodes learn nothing). At -10 an action the robot survived beats one never tried; the
+    exploration rule's random steps do the trying."""
 
 
 class DAQ:
@@ -38,15 +40,13 @@ class DAQ:
 
     def __init__(self, config: DAQConfig | None = None):
         self.config = config or DAQConfig()
-        # Q initialised to 0 (Algorithm 1: "arbitrarily"); rewards are <= 0, so untried actions
-        # look best and get tried (optimistic start).
         self.q = np.full((PHASES, STATES, ACTIONS), self.config.q_init)
         self._zero_bias = np.zeros(ELEMENTS)
 
-    def act(self, obs: dict, episode: int, rng: EpisodeDraws) -> Decision:
+    def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        explored = explore(rng, episode, self.config.decay_T)
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state])
+        explored = not greedy_only and explore(rng, episode, self.config.decay_T)
+        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], rng)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
     def learn(self, obs: dict, decision: Decision, reward: float, next_obs: dict,

@@ -97,10 +97,11 @@ class KTL:
         self.experiences = experiences
         self.ktl_q = np.zeros((STAGES, len(experiences)))    # Q[stage][experience]
 
-    def act(self, obs: dict, episode: int, rng: EpisodeDraws) -> Decision:
+    def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state, stage = int(obs["phase"]), int(obs["state"]), int(obs["stage"])
-        explored = len(self.experiences) > 1 and explore(rng, episode, self.config.decay_T)
-        e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage])
+        explored = (not greedy_only and len(self.experiences) > 1
+                    and explore(rng, episode, self.config.decay_T))
+        e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage], rng)
         exp = self.experiences[e]
         a = int(exp.greedy_actions[phase - 1, state])
         bias = exp.bias_mean_cdeg[phase - 1, a].astype(float)

@@ -1,5 +1,6 @@
 """A training run: learner + env + episode loop, with DIR/log.csv (one row per episode),
-DIR/checkpoint.npz (atomic, resumable), a progress bar, and DIR/table.bin at the end.
+DIR/eval.csv (the greedy policy, every eval_every episodes), DIR/checkpoint.npz (atomic,
+resumable), a progress bar, and DIR/table.bin at the end: the best greedy policy evaluated.
 
 The run is a pure function of its RunConfig: the learner's random stream and the env seed of
 episode k both derive from (seed, k) (common.episode_rng/env_seed), so a resumed run writes
@@ -31,6 +32,7 @@ from bipedq.learners.ktl import KTL, KTLConfig, load_experience
 
 CHECKPOINT_FORMAT = 1
 LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_steps", "epsilon"]
+EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen"]
 ALGO_TERRAINS = {"daq": ("flat", "uphill", "downhill"), "caq": ("flat", "uphill", "downhill"),
                  "ktl": ("seesaw",)}
 HYPER_CLASSES = {"daq": DAQConfig, "caq": CAQConfig, "ktl": KTLConfig}
@@ -47,6 +49,7 @@ class RunConfig:
     max_steps: int | None = None          # None: the terrain's episode length (300 / 100)
     experiences: list[str] = field(default_factory=list)
     hyper: dict = field(default_factory=dict)   # overrides of the learner's config dataclass
+    eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
     checkpoint_every: int = 50            # episodes between checkpoints (not part of the result)
 
     def validate(self) -> "RunConfig":
@@ -56,6 +59,8 @@ class RunConfig:
         common.check_terrain(self.terrain, ALGO_TERRAINS[self.algo])
         if self.episodes < 1:
             raise UserError(f"--episodes must be at least 1, not {self.episodes}")
+        if self.eval_every < 1:
+            raise UserError(f"eval_every must be at least 1, not {self.eval_every}")
         if not 0.0 <= self.reward_lambda <= 0.5:
             raise UserError(f"reward_lambda {self.reward_lambda} is outside the paper's [0, 0.5] (Eq. 9)")
         if self.algo == "ktl" and not self.experiences:
@@ -118,13 +123,16 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 
 def save_checkpoint(path: Path, cfg: RunConfig, learner, episodes_done: int,
-                    train_s: float = 0.0) -> None:
+                    train_s: float = 0.0, best: "BestPolicy | None" = None) -> None:
     """train_s: wall time spent training so far (over resumes), for reports; not a result."""
     meta = {"format": CHECKPOINT_FORMAT, "episodes_done": episodes_done, "train_s": round(train_s, 3),
             "config": dataclasses.asdict(cfg)}
+    arrays = {f"learner_{k}": v for k, v in learner.arrays().items()}
+    if best is not None and best.arrays is not None:
+        meta["best"] = {"episode": best.episode, "steps": best.steps, "distance_m": best.distance_m}
+        arrays.update({f"best_{k}": v for k, v in best.arrays.items()})
     buf = io.BytesIO()
-    np.savez(buf, meta=np.array(json.dumps(meta)),
-             **{f"learner_{k}": v for k, v in learner.arrays().items()})
+    np.savez(buf, meta=np.array(json.dumps(meta)), **arrays)
     _atomic_write(path, buf.getvalue())
 
 
@@ -134,11 +142,14 @@ def read_checkpoint(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             arrays = {k[len("learner_"):]: z[k] for k in z.files if k.startswith("learner_")}
+            best = {k[len("best_"):]: z[k] for k in z.files if k.startswith("best_")}
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as e:
         raise UserError(f"checkpoint {path} is corrupt ({type(e).__name__}: {e}); "
                         "delete it to start over") from None
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         raise UserError(f"checkpoint {path} has an unknown format; delete it to start over")
+    if best:
+        meta["best_arrays"] = best
     return meta, arrays
 
 
@@ -155,9 +166,15 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in LOG_FIELDS}
 
 
-def _rewrite_log(path: Path, rows: list[dict]) -> None:
+def read_eval_log(path: str | Path) -> dict[str, np.ndarray]:
+    """DIR/eval.csv as columns of floats (empty columns for a run without one)."""
+    rows = _log_rows(Path(path))
+    return {k: np.array([float(r[k]) for r in rows]) for k in EVAL_FIELDS}
+
+
+def _rewrite_log(path: Path, rows: list[dict], fields: list[str] = LOG_FIELDS) -> None:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, LOG_FIELDS, lineterminator="\n")
+    w = csv.DictWriter(buf, fields, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
     _atomic_write(path, buf.getvalue().encode())
@@ -232,6 +249,23 @@ class _StopRequest:
 
 
 @dataclass
+class BestPolicy:
+    """The best greedy policy evaluated so far: most phases walked, then farthest. table.bin
+    holds it, not the last one: with alpha = 0.9 one fall rewrites the Q entry of a state the
+    walk passes every gait cycle, so the last policy of a run can fall where an earlier one
+    walked (docs/learners.md, "Evaluation")."""
+    episode: int = -1
+    steps: int = -1
+    distance_m: float = 0.0
+    arrays: dict | None = None
+
+    def offer(self, episode: int, r: common.EpisodeResult, learner) -> None:
+        if (r.steps, r.distance_m) > (self.steps, self.distance_m):
+            self.episode, self.steps, self.distance_m = episode, r.steps, r.distance_m
+            self.arrays = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
+
+
+@dataclass
 class TrainSummary:
     out: Path
     episodes_done: int
@@ -249,8 +283,10 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     cfg.validate()
     out = Path(out)
     ckpt, log_path, table_path = out / "checkpoint.npz", out / "log.csv", out / "table.bin"
+    eval_path = out / "eval.csv"
     learner = make_learner(cfg)
     done, spent_before = 0, 0.0
+    best = BestPolicy()
     if resume:
         if not ckpt.exists():
             raise UserError(f"--resume: {out} holds no checkpoint.npz to resume from")
@@ -263,12 +299,17 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         learner.load_arrays(arrays)
         done = int(meta["episodes_done"])
         spent_before = float(meta.get("train_s", 0.0))
+        if "best" in meta:
+            best = BestPolicy(**meta["best"], arrays=meta["best_arrays"])
         _rewrite_log(log_path, _log_rows(log_path)[:done])   # rows past the checkpoint re-run
+        _rewrite_log(eval_path, [r for r in _log_rows(eval_path) if int(r["episode"]) <= done],
+                     EVAL_FIELDS)
     else:
         if ckpt.exists() or table_path.exists():
             raise UserError(f"{out} already holds a run: pass --resume, or choose a new --out")
         out.mkdir(parents=True, exist_ok=True)
         _rewrite_log(log_path, [])
+        _rewrite_log(eval_path, [], EVAL_FIELDS)
 
     env = (env_factory or common.make_env)(cfg.terrain, cfg.reward_lambda)
     T = learner.config.decay_T
@@ -279,8 +320,21 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     bar = tqdm(total=cfg.episodes, initial=done, unit="ep", disable=not progress,
                ncols=width if width >= 40 else 100, desc=f"{cfg.algo} {cfg.terrain}")
     falls = 0
-    with _StopRequest() as stop, open(log_path, "a", newline="") as log_file, bar:
+    with _StopRequest() as stop, open(log_path, "a", newline="") as log_file, \
+            open(eval_path, "a", newline="") as eval_file, bar:
         log = csv.DictWriter(log_file, LOG_FIELDS, lineterminator="\n")
+        evals = csv.DictWriter(eval_file, EVAL_FIELDS, lineterminator="\n")
+
+        def evaluate(episode: int) -> None:
+            r = common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
+            evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
+                            "fallen": int(r.fallen)})
+            eval_file.flush()
+            if episode > 0:              # the untrained policy is the curves' baseline only
+                best.offer(episode, r, learner)
+
+        if done == 0:
+            evaluate(0)
         while done < cfg.episodes:
             if stop.requested:
                 interrupted = True
@@ -293,11 +347,16 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
             log_file.flush()
             done += 1
             falls += r.fallen
+            if done % cfg.eval_every == 0 or done == cfg.episodes:
+                evaluate(done)
             bar.update(1)
-            bar.set_postfix_str(f"steps {r.steps}, {r.distance_m:.2f} m, falls {falls}", refresh=False)
+            bar.set_postfix_str(f"steps {r.steps}, {r.distance_m:.2f} m, falls {falls}, "
+                                f"best greedy {best.steps}", refresh=False)
             if done % cfg.checkpoint_every == 0 and done < cfg.episodes:
-                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0)
-        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0)
+                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
+        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
     if not interrupted:
-        export_table(table_path, learner, generation=generation or int(time.time()))
+        policy = make_learner(cfg)
+        policy.load_arrays(best.arrays if best.arrays is not None else learner.arrays())
+        export_table(table_path, policy, generation=generation or int(time.time()))
     return TrainSummary(out, done, interrupted, time.perf_counter() - t0, done - start)
