@@ -8,12 +8,13 @@ import pytest
 from bipedq.cli import main
 from bipedq.evaluate import evaluate_table, load_table
 from bipedq.learners import common
-from bipedq.learners.trainer import RunConfig, read_log, train
+from bipedq.learners.trainer import RunConfig, read_eval_log, read_log, train
 
 pytest.importorskip("sim2d")
 
-# Short schedules: T scaled to the episode count as `bipedq report` does (300 per 2500).
-FLAT_EPISODES = 150
+# Short schedules: T scaled to the episode count as `bipedq report` does (300 per 2500). 600
+# episodes is about a minute per learner; at 150 the learning is still lost in the exploration.
+FLAT_EPISODES = 600
 FLAT_T = 300.0 * FLAT_EPISODES / 2500
 
 
@@ -30,25 +31,21 @@ def caq_flat(tmp_path_factory):
     return out, _train(out, "caq")
 
 
-# On sim2d's gait as it stands the Eq. 9 reward is about -0.42 per phase under every policy (the
-# ZMP stays 3-5 cm out at the sole's edge whatever the action) and a wrong action makes the
-# robot fall 6-40 phases later, so the only signal is a late fall and 150 episodes (or the full
-# 2500) do not lengthen the walk: docs/replication.md. The levers measured in docs/sim2d.md
-# ("Learnability", `python -m sim2d.learnability`) either leave ~90% of states on the edge
-# columns or stop the robot walking (softer servos: both learners reach full-length episodes,
-# but the robot shuffles 0.41 m in 300 phases). The learners do learn where the state tells the
-# outcome (test_learners_core.py, on the stand-in env). xfail keeps this visible and turns into
-# a pass (XPASS) as soon as learning works on the sim.
-SIM_LEARNING = pytest.mark.xfail(strict=False, reason="sim2d: episodes do not lengthen yet (see comment)")
-
-
-@SIM_LEARNING
 @pytest.mark.parametrize("algo", ["daq", "caq"])
 def test_learning_on_flat_ground_lengthens_episodes(tmp_path, caq_flat, algo):
     log = caq_flat[1] if algo == "caq" else _train(tmp_path / algo, algo)
     first, last = log["steps"][:50].mean(), log["steps"][-50:].mean()
-    # stated margin: the last 50 episodes run at least twice as many gait phases as the first 50
+    # stated margin: the last 50 episodes run at least twice as many gait phases as the first
+    # 50 (measured on seed 0: DAQ 112 -> 293, CAQ 57 -> 170; seed 1: 97 -> 211, 46 -> 161)
     assert last >= 2.0 * first, (algo, first, last)
+
+
+def test_the_exported_table_is_the_best_greedy_policy_and_walks_the_episode(caq_flat):
+    out, _ = caq_flat
+    evals = read_eval_log(out / "eval.csv")
+    assert list(evals["episode"][:3]) == [0, 25, 50] and evals["episode"][-1] == FLAT_EPISODES
+    r = evaluate_table(load_table(out), "flat", seed=0)
+    assert r.steps == evals["steps"][1:].max() == common.EPISODE_STEPS["flat"]
 
 
 def test_same_seed_same_log(tmp_path):

@@ -49,8 +49,6 @@ class CAQConfig(DAQConfig):
     max_mean_step: float = 1.0
     """Cap on beta_m*|dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move
     Bm six times past the sampled B; capping the factor at 1 makes Eq. 6 move Bm at most onto B."""
-    signed_mean: float = 0.0
-    """EXPERIMENT: 1 = move Bm away from B when dQ < 0."""
 
 
 class CAQ:
@@ -94,8 +92,6 @@ class CAQ:
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = min(beta_m * abs(dq), c.max_mean_step)
-        if c.signed_mean and dq < 0:
-            step = -step
         bm = self.bias_mean_cdeg[p, a]
         bm += step * (decision.bias_cdeg - bm)                                         # Eq. 6
         bv = self._bv[p][a]
