@@ -336,11 +336,18 @@ DIFFERENCES = [
     "- T, beta_v, the bias limits and lambda are not given by the paper; ours and their reasons are in "
     "docs/learners.md. Eq. 6's step beta_m*|dQ| is capped at 1 (as printed, a fall would throw Bm far "
     "past the sampled bias); B (hence Bm) is clipped to +-300 cdeg and Bv to [0.01, 4] deg^2.",
-    "- lambda = 0.1: at the paper's upper values a walk with the ZMP on the sole's edge (where "
-    "sim2d's gait keeps it) is worth less than falling at once (docs/learners.md).",
-    "- Where learning does not lengthen the walk, docs/learners.md (\"What the learners meet on "
-    "sim2d\") says why: the Eq. 9 reward hardly varies with the action on sim2d's gait, and a "
-    "wrong action shows as a fall 6-40 phases later.",
+    "- lambda = 0.1: falling must stay worse than any walk. Walking on forever with the ZMP d cm off "
+    "is worth -lambda*d/(1-gamma) against -10 for a fall, and d reaches 6 cm on this sole; at the "
+    "paper's upper values a walk near the sole's edge would be worth less than falling at once.",
+    "- Q starts at -10 (a fall), and ties between equal Q values are broken at random while "
+    "learning: 0 made the greedy policy keep trying untried entries, and lowest-index ties handed "
+    "an untrained learner E_short, which walks on flat ground (docs/learners.md).",
+    "- table.bin is the best of the greedy evaluations the trainer runs every 25 episodes "
+    "(eval.csv), not the last policy: with alpha = 0.9 one fall rewrites a Q entry the walk "
+    "passes every gait cycle. 'The final tables' below are these.",
+    "- sim2d's soles are 4 mm rockers and its bodies are damped (30% of velocity kept per second), "
+    "standing in for rubber soles and servo friction; without the damping a wrong action made the "
+    "robot fall up to 160 phases later and nothing could be learned (docs/sim2d.md, Learnability).",
     "- KTL's c of Eq. 10 is our reading: the number of grid cells the ZMP moved between s_t and s_t+1.",
     "- 'Finishing' the seesaw is an episode whose distance reaches the board's far end (from the "
     "robot's start on the near half: sim2d.terrain's SEESAW_START_X_M and SEESAW_LENGTH_M).",

@@ -15,7 +15,7 @@ from bipedq import chain
 from bipedq.gen import profile as P
 
 
-def trace(terrain: str = "flat", action: int = 12, phases: int = 60):
+def trace(terrain: str = "flat", action: int = 5, phases: int = 60):
     from .model import BipedModel, control_cycle
     m = BipedModel(terrain)
     clock = chain.GaitClock()

@@ -12,7 +12,7 @@ import numpy as np
 from bipedq.gen import profile as P
 
 
-def record(terrain: str, out: Path, action: int = 12, phases: int = 100, seed: int = 0,
+def record(terrain: str, out: Path, action: int = 5, phases: int = 100, seed: int = 0,
            every: int = 1, policy=None) -> int:
     """Run one episode with render_mode='rgb_array' and save the frames. Returns phases run."""
     from PIL import Image
@@ -40,8 +40,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="write a GIF of one sim2d episode (both planes)")
     ap.add_argument("--terrain", default="flat", choices=["flat", "uphill", "downhill", "seesaw"])
     ap.add_argument("--out", type=Path, default=Path("out/episode.gif"))
-    ap.add_argument("--action", type=int, default=12, choices=range(len(P.ACTIONS_NAMES)),
-                    metavar="0..15", help="constant paradigm action (default 12, S_short)")
+    ap.add_argument("--action", type=int, default=5, choices=range(len(P.ACTIONS_NAMES)),
+                    metavar="0..15", help="constant paradigm action (default 5, N_long)")
     ap.add_argument("--phases", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)

@@ -33,8 +33,10 @@ def train(out: Path, episodes: int, seed: int) -> Path:
     from bipedq.errors import UserError
 
     run_dir = out / "train"
+    decay_T = 300.0 * episodes / 2500      # exploration fades as over the paper's schedule
     cmd = [sys.executable, "-m", "bipedq.cli", "train", "--algo", "caq", "--terrain", "flat",
-           "--episodes", str(episodes), "--seed", str(seed), "--out", str(run_dir)]
+           "--episodes", str(episodes), "--seed", str(seed), "--set", f"decay_T={decay_T:g}",
+           "--out", str(run_dir)]
     if (run_dir / "checkpoint.npz").exists():
         cmd.append("--resume")  # a rerun continues (or finds it finished) instead of refusing the dir
     if subprocess.run(cmd).returncode != 0:

@@ -71,7 +71,8 @@ class CAQ:
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
         explored = not greedy_only and explore(rng, episode, self.config.decay_T)
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], rng)
+        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
+        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], ties)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()
             return Decision({"action": a, "bias_cdeg": bias}, False, a, bias)

@@ -104,12 +104,15 @@ def explore(rng: EpisodeDraws, episode: int, decay_T: float) -> bool:
     return rng.random() > greedy_probability(episode, decay_T)
 
 
-def greedy(q_row: np.ndarray, rng: EpisodeDraws) -> int:
-    """argmax, ties broken at random. A row the robot has not learned yet holds q_init in every
-    entry; reading that as "the lowest index is best" would hand an untrained learner one fixed
-    action everywhere (on sim2d's flat ground E_short, which happens to walk), so the learner
-    draws among the tied best instead. The exported table separates ties below its greedy
-    action (trainer._separate_greedy) for the firmware's lowest-index rule."""
+def greedy(q_row: np.ndarray, rng: EpisodeDraws | None) -> int:
+    """argmax. While learning (rng given) ties are broken at random: a row the robot has not
+    learned yet holds q_init in every entry, and reading that as "the lowest index is best"
+    would hand an untrained learner one fixed action everywhere (on sim2d's flat ground
+    E_short, which happens to walk). Without rng, ties go to the lowest index, as
+    bipedq.chain.greedy_action and the firmware break them: the evaluated policy is the
+    exported table's."""
+    if rng is None:
+        return int(q_row.argmax())      # the method: a third of np.argmax's call cost
     values = q_row.tolist()
     best = max(values)
     ties = [i for i, v in enumerate(values) if v == best]

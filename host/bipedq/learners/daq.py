@@ -46,7 +46,8 @@ class DAQ:
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
         explored = not greedy_only and explore(rng, episode, self.config.decay_T)
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], rng)
+        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
+        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], ties)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
     def learn(self, obs: dict, decision: Decision, reward: float, next_obs: dict,

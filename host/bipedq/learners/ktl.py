@@ -101,7 +101,8 @@ class KTL:
         phase, state, stage = int(obs["phase"]), int(obs["state"]), int(obs["stage"])
         explored = (not greedy_only and len(self.experiences) > 1
                     and explore(rng, episode, self.config.decay_T))
-        e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage], rng)
+        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
+        e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage], ties)
         exp = self.experiences[e]
         a = int(exp.greedy_actions[phase - 1, state])
         bias = exp.bias_mean_cdeg[phase - 1, a].astype(float)
