@@ -162,6 +162,29 @@ def _figure(path: Path, title: str, curves: dict, window: int, ylabel: str) -> N
     plt.close(fig)
 
 
+def _eval_figure(path: Path, runs: Path, names: dict[str, str], seeds: int) -> None:
+    """The greedy evaluations of eval.csv (every 25 episodes): each seed's steps, and the share
+    of the last 100 episodes' evaluations that walk the whole episode."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from bipedq.learners.trainer import read_eval_log
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.6 * len(names)), sharex=True)
+    for ax, (name, label) in zip(np.atleast_1d(axes), names.items()):
+        for s in range(seeds):
+            ev = read_eval_log(runs / name / f"seed{s}" / "eval.csv")
+            if len(ev["episode"]):
+                ax.plot(ev["episode"], ev["steps"], ".", alpha=0.6, label=f"seed {s}")
+        ax.set_ylabel(f"{label}\nsteps")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("episode")
+    fig.suptitle("Greedy policy evaluated every 25 episodes (eval.csv); table.bin is the best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def _fmt(values) -> str:
     values = [v for v in values]
     if any(v is None for v in values):
@@ -173,6 +196,30 @@ def _fmt(values) -> str:
 def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
     from bipedq.evaluate import evaluate_table, load_table
     return [evaluate_table(load_table(runs / name / f"seed{s}"), terrain, seed=0) for s in range(seeds)]
+
+
+def best_fixed_switch(runs: Path, seed: int) -> tuple[float, tuple[int, ...]]:
+    """The farthest seesaw walk of any fixed stage -> experience assignment (3^3 of them) over
+    one seed's flat, uphill and downhill CAQ tables, each run as the firmware would: the most
+    a KTL table over these experiences can walk, whatever KTL learns."""
+    import itertools
+
+    from bipedq.learners import common
+    from bipedq.learners.ktl import load_experience
+    exps = [load_experience(runs / f"{e}_caq" / f"seed{seed}") for e in ("flat", "uphill", "downhill")]
+    env = common.make_env("seesaw")
+    best = (-1.0, ())
+    for assign in itertools.product(range(len(exps)), repeat=len(exps)):
+        obs, info = env.reset(seed=0)
+        for _ in range(common.EPISODE_STEPS["seesaw"]):
+            e = exps[assign[int(obs["stage"])]]
+            phase, state = int(obs["phase"]), int(obs["state"])
+            a = int(e.greedy_actions[phase - 1, state])
+            obs, _, fallen, _, info = env.step({"action": a, "bias_cdeg": e.bias_mean_cdeg[phase - 1, a].astype(float)})
+            if fallen:
+                break
+        best = max(best, (float(info["distance_m"]), assign))
+    return best
 
 
 def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_s: float | None,
@@ -201,6 +248,9 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     }
     for fname, (title, curves, w, ylabel) in figs.items():
         _figure(figures / fname, title, curves, w, ylabel)
+    _eval_figure(figures / "greedy_evaluations.png", runs,
+                 {"flat_caq": "CAQ flat", "flat_daq": "DAQ flat", "uphill_caq": "CAQ uphill",
+                  "downhill_caq": "CAQ downhill"}, seeds)
 
     last5_caq = dist["flat_caq"][:, -5:]
     last5_daq = dist["flat_daq"][:, -5:]
@@ -257,6 +307,11 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     ]
     for e in ("flat", "uphill", "downhill"):
         lines.append(f"| ... {e} experience alone | {_fmt(full[f'seesaw_only_{e}'])} | never |")
+    ceiling = [best_fixed_switch(runs, s) for s in range(seeds)]
+    names = ("flat", "uphill", "downhill")
+    lines.append("| the farthest any fixed stage -> experience switch walks (of 27; rising, level, falling) | "
+                 + "; ".join(f"{d:.2f} m ({', '.join(names[i] for i in a)})" for d, a in ceiling)
+                 + " | |")
     tenth = max(1, n_eps // 10)
     tail_gain = dist["flat_caq"][:, -tenth:].mean() / max(dist["flat_daq"][:, -tenth:].mean(), 1e-9) - 1
 
@@ -323,6 +378,11 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     lines += ["", "## Figures", ""]
     for fname, (title, *_rest) in figs.items():
         lines += [f"### {title}", "", f"![{title}]({rel}/{fname})", ""]
+    lines += ["### The greedy policy during training", "",
+              "With alpha = 0.9 one fall rewrites a Q entry the walk passes every gait cycle, so the "
+              "greedy policy jumps between walking the whole episode and falling within a cycle; the "
+              "trainer keeps the best evaluation as table.bin.", "",
+              f"![greedy evaluations]({rel}/greedy_evaluations.png)", ""]
     lines += ["## Where we differ from the paper", ""] + DIFFERENCES + [""]
     doc.write_text("\n".join(lines))
     return {"caq_vs_daq": gain, "full": full, "verdicts": verdicts}
