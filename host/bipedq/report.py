@@ -408,6 +408,8 @@ DIFFERENCES = [
     "- sim2d's soles are 4 mm rockers and its bodies are damped (30% of velocity kept per second), "
     "standing in for rubber soles and servo friction; without the damping a wrong action made the "
     "robot fall up to 160 phases later and nothing could be learned (docs/sim2d.md, Learnability).",
+    "- The seesaw board rests at 2.5 deg, the slopes' angle, so its halves are the uphill and "
+    "downhill the experiences learned; at 5 deg no switch between them crossed it (docs/learners.md).",
     "- KTL's c of Eq. 10 is our reading: the number of grid cells the ZMP moved between s_t and s_t+1.",
     "- 'Finishing' the seesaw is an episode whose distance reaches the board's far end (from the "
     "robot's start on the near half: sim2d.terrain's SEESAW_START_X_M and SEESAW_LENGTH_M).",
