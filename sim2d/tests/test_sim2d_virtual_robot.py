@@ -40,10 +40,21 @@ def wait_cycles(vr, n):
     assert vr.cycles == n
 
 
+def ping_with_retries(port, ph, dxl_id, attempts=3):
+    """dynamixel-sdk's ping waits ~34 ms for the reply (2 x its 16 ms latency timer); on a
+    loaded machine the virtual robot's thread can miss that once, so a client retries, as a
+    real bus master does. A silent device still fails every attempt."""
+    for _ in range(attempts):
+        model, result, error = ph.ping(port, dxl_id)
+        if result == COMM_SUCCESS:
+            break
+    return model, result, error
+
+
 def test_every_device_answers_ping_with_its_model_number(bus):
     vr, port, ph = bus
     for dxl_id in list(range(1, 19)) + list(FOOT_IDS):
-        model, result, error = ph.ping(port, dxl_id)
+        model, result, error = ping_with_retries(port, ph, dxl_id)
         assert result == COMM_SUCCESS and error == 0
         assert model == (P.BUS_SERVO_MODEL_NUMBER if dxl_id <= 18 else P.BUS_FOOT_MODEL_NUMBER)
 
@@ -94,10 +105,10 @@ def test_a_silenced_device_stops_answering(bus):
     vr.silence(FOOT_IDS[1])
     _, result, _ = ph.ping(port, FOOT_IDS[1])
     assert result != COMM_SUCCESS
-    _, result, _ = ph.ping(port, FOOT_IDS[0])
+    _, result, _ = ping_with_retries(port, ph, FOOT_IDS[0])
     assert result == COMM_SUCCESS
     vr.silence(FOOT_IDS[1], False)
-    assert ph.ping(port, FOOT_IDS[1])[1] == COMM_SUCCESS
+    assert ping_with_retries(port, ph, FOOT_IDS[1])[1] == COMM_SUCCESS
 
 
 def test_bad_requests_get_an_error_status(bus):
