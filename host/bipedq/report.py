@@ -404,7 +404,7 @@ DIFFERENCES = [
     "an untrained learner E_short, which walks on flat ground (docs/learners.md).",
     "- table.bin is the best of the greedy evaluations the trainer runs every 25 episodes "
     "(eval.csv), not the last policy: with alpha = 0.9 one fall rewrites a Q entry the walk "
-    "passes every gait cycle. 'The final tables' below are these.",
+    "passes every gait cycle. The section 'The final tables' shows these.",
     "- sim2d's soles are 4 mm rockers and its bodies are damped (30% of velocity kept per second), "
     "standing in for rubber soles and servo friction; without the damping a wrong action made the "
     "robot fall up to 160 phases later and nothing could be learned (docs/sim2d.md, Learnability).",
