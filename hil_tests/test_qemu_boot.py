@@ -55,7 +55,13 @@ def test_boot_says_hello_and_answers_ping(flash_file):
         assert info.table_capacity >= len(example_table())
         pong = link.ping(0xB1BED)
         assert pong.token == 0xB1BED
-        assert pong.rx_errors == 0
+        # A hello sent while the guest was still booting can reach its USART mid-frame: the
+        # parser drops that one and counts it (seen once in five CI runs). Once up, a clean
+        # link adds no error.
+        assert pong.rx_errors <= 1
+        again = link.ping(0xC0FFEE)
+        assert again.token == 0xC0FFEE and again.rx_errors == pong.rx_errors
+        assert again.rx_frames == pong.rx_frames + 1
     assert flash_file.stat().st_size == 128 * 1024  # created blank: two 64 KB slots
 
 
