@@ -14,6 +14,9 @@ import tempfile
 from pathlib import Path
 
 _SOURCE = Path(__file__).with_name("_sensors.c")
+_HEADER = _SOURCE.with_name("_sensors.h")   # the C declarations, also the cffi cdef
+
+
 def _build_dir() -> Path:
     """Outside the checkout: $SIM2D_BUILD_DIR, else the user cache, else the temp dir."""
     if os.environ.get("SIM2D_BUILD_DIR"):
@@ -26,31 +29,8 @@ def _build_dir() -> Path:
     except OSError:
         pass
     return Path(tempfile.gettempdir()) / "bipedq-sim2d"
-_CDEF = """
-typedef struct { double x, y; } vec2;
-typedef struct { int num; int max; double *arr; } pm_floats;
-typedef struct { int num; int max; uintptr_t *arr; } pm_ints;
-typedef void (*space_step_fn)(void *space, double dt);
-typedef void (*space_each_fn)(void *space, void *iter, void *data);
-typedef void (*set_anchor_fn)(void *constraint, vec2 anchor);
-typedef struct {
-    void *space;
-    pm_floats *body_floats; pm_ints *body_ints; void *body_data;
-    pm_floats *arb_floats; pm_ints *arb_ints; void *arb_data;
-    int32_t arb_stride; int32_t foot_row[2]; uintptr_t foot_id[2]; double sole_half_m;
-} sim2d_plane;
-typedef struct {
-    sim2d_plane sag, lat;
-    space_step_fn step; space_each_fn each_body, each_arbiter; set_anchor_fn set_anchor_a;
-    void *body_iter, *arb_iter;
-    void *ankle_pivot[2]; double lateral_length[2]; int32_t leg_rows[2][3]; double thigh_m;
-    int32_t substeps; double dt; double noise_mN[8]; double bias_mN;
-    int32_t quantum_mN, saturated_mN; double pitch_offset_rad, cdeg_per_rad;
-    int32_t forces_mN[8], pitch[2], roll[2];
-} sim2d_model;
-void sim2d_registers(sim2d_model *m);
-void sim2d_period(sim2d_model *m);
-"""
+
+
 # Same floating-point results as CPython's: no contraction into FMA, no fast-math.
 _CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math"]
 
@@ -59,7 +39,7 @@ def _build() -> Path | None:
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         return None
-    src = _SOURCE.read_bytes()
+    src = _SOURCE.read_bytes() + _HEADER.read_bytes()
     tag = hashlib.sha256(src + " ".join(_CFLAGS).encode()).hexdigest()[:16]
     build_dir = _build_dir()
     target = build_dir / f"sim2d_sensors_{tag}.so"
@@ -90,7 +70,7 @@ def load():
         if path is None:
             return None
         ffi = cffi.FFI()
-        ffi.cdef(_CDEF)
+        ffi.cdef(_HEADER.read_text())
         return ffi, ffi.dlopen(str(path))
     except Exception:  # any build or load problem: the Python path is always there
         return None

@@ -1,0 +1,38 @@
+/* The types and entry points of _sensors.c. This file is both the C header and, read as
+ * text by _accel.py, cffi's cdef: so plain declarations only, no preprocessor lines. */
+typedef struct { double x, y; } vec2;                         /* cpVect */
+typedef struct { int num; int max; double *arr; } pm_floats;  /* pymunk pmFloatArray */
+typedef struct { int num; int max; uintptr_t *arr; } pm_ints; /* pymunk pmIntArray */
+typedef void (*space_step_fn)(void *space, double dt);
+typedef void (*space_each_fn)(void *space, void *iter, void *data);
+typedef void (*set_anchor_fn)(void *constraint, vec2 anchor);
+
+typedef struct {
+    void *space;
+    pm_floats *body_floats; pm_ints *body_ints; void *body_data;
+    pm_floats *arb_floats; pm_ints *arb_ints; void *arb_data;
+    int32_t arb_stride;
+    int32_t foot_row[2];        /* index of each foot's record in the body floats */
+    uintptr_t foot_id[2];
+    double sole_half_m;
+} sim2d_plane;
+
+typedef struct {
+    sim2d_plane sag, lat;
+    space_step_fn step; space_each_fn each_body, each_arbiter; set_anchor_fn set_anchor_a;
+    void *body_iter, *arb_iter;
+    void *ankle_pivot[2];       /* lateral plane's leg-foot pivots */
+    double lateral_length[2];
+    int32_t leg_rows[2][3];     /* sagittal rows of thigh, foot, torso per side */
+    double thigh_m;
+    int32_t substeps;
+    double dt;
+    double noise_mN[8];
+    double bias_mN;
+    int32_t quantum_mN, saturated_mN;
+    double pitch_offset_rad, cdeg_per_rad;
+    int32_t forces_mN[8], pitch[2], roll[2];
+} sim2d_model;
+
+void sim2d_registers(sim2d_model *m);
+void sim2d_period(sim2d_model *m);
