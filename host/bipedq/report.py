@@ -213,9 +213,7 @@ def best_fixed_switch(runs: Path, seed: int) -> tuple[float, tuple[int, ...]]:
         obs, info = env.reset(seed=0)
         for _ in range(common.EPISODE_STEPS["seesaw"]):
             e = exps[assign[int(obs["stage"])]]
-            phase, state = int(obs["phase"]), int(obs["state"])
-            a = int(e.greedy_actions[phase - 1, state])
-            obs, _, fallen, _, info = env.step({"action": a, "bias_cdeg": e.bias_mean_cdeg[phase - 1, a].astype(float)})
+            obs, _, fallen, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
             if fallen:
                 break
         best = max(best, (float(info["distance_m"]), assign))

@@ -63,6 +63,12 @@ class Experience:
     bias_var: np.ndarray          # float [7, 16, 7]
     greedy_actions: np.ndarray    # int   [7, 82]: the table's greedy action per phase, state
 
+    def env_action(self, phase: int, state: int) -> dict:
+        """What this experience does in (phase, state), as the firmware runs its table: the
+        greedy action and that action's bias mean."""
+        a = int(self.greedy_actions[phase - 1, state])
+        return {"action": a, "bias_cdeg": self.bias_mean_cdeg[phase - 1, a].astype(float)}
+
 
 def load_experience(directory: str | Path) -> Experience:
     """Read DIR/table.bin (what `bipedq train` wrote) as one experience; clear errors if it is
@@ -103,10 +109,7 @@ class KTL:
                     and explore(rng, episode, self.config.decay_T))
         ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
         e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage], ties)
-        exp = self.experiences[e]
-        a = int(exp.greedy_actions[phase - 1, state])
-        bias = exp.bias_mean_cdeg[phase - 1, a].astype(float)
-        return Decision({"action": a, "bias_cdeg": bias}, explored, e)
+        return Decision(self.experiences[e].env_action(phase, state), explored, e)
 
     def learn(self, obs: dict, decision: Decision, reward: float, next_obs: dict,
               terminal: bool) -> None:
