@@ -14,13 +14,8 @@ import pytest
 
 from hil_support import random_table_bytes
 
-from bipedq.faultproxy import FaultSpec
 from bipedq.gen.messages import TableReadSource
 from bipedq.hil import HilRig, wait_active
-from bipedq.link.client import LinkError
-
-TIMEOUT_S, RETRIES = 0.15, 20  # at 1%, HELLO (before any round trip is measured) needs many tries
-DELAY_MAX_S = 0.005
 
 # (per-byte probability of each of the four faults, {board: (uploads, time limit per upload in
 # s or None, must every upload complete?)}). At 1% a full 141-byte chunk frame arrives intact
@@ -44,20 +39,12 @@ def read_active(rig: HilRig, maybe_generation: int):
 
 
 def faulty_upload(rig: HilRig, p: float, table: bytes, time_limit_s: float | None) -> tuple[str, dict, float]:
-    """('completed' or 'failed: why', the link's transfer stats, seconds)."""
-    rig.set_faults(to_firmware=FaultSpec.uniform(p, DELAY_MAX_S), to_host=FaultSpec.uniform(p, DELAY_MAX_S))
-    started = time.monotonic()
-    link = rig.link(timeout_s=TIMEOUT_S, retries=RETRIES)
-    try:
-        link.upload_table(table, time_limit_s=time_limit_s)
-        outcome = "completed"
-    except LinkError as e:
-        assert re.search(r"at byte \d+ of \d+|differs from the file at byte \d+", str(e)), \
-            f"a failed upload must say where it stopped: {e}"
-        outcome = f"failed: {e}"
-    finally:
-        link.close()
-    return outcome, link.transfer_stats, time.monotonic() - started
+    """rig.faulty_upload, and a failure must say where it stopped."""
+    outcome, stats, seconds = rig.faulty_upload(p, table, time_limit_s)
+    if outcome != "completed":
+        assert re.search(r"at byte \d+ of \d+|differs from the file at byte \d+", outcome), \
+            f"a failed upload must say where it stopped: {outcome}"
+    return outcome, stats, seconds
 
 
 @pytest.mark.parametrize("p, plan", CASES, ids=["1%", "0.1%"])
@@ -91,8 +78,7 @@ def test_uploads_through_a_faulty_link_complete_and_verify_or_fail_clearly(firmw
               f"{counts.corrupted} corrupted, {counts.duplicated} duplicated, {counts.delayed} delayed of "
               f"{counts.bytes_in} bytes")
         for (seconds, stats), outcome in zip(figures, results):
-            phases = "; ".join(f"{s.phase}: {s.frames} frames, mean {s.mean_chunk:.1f} B, {s.losses} losses, "
-                               f"{s.timeouts} timeouts, {s.seconds:.1f} s" for s in stats.values())
+            phases = "; ".join(s.summary() for s in stats.values())
             print(f"  {outcome[:110]} in {seconds:.1f} s; {phases}")
     if must_complete:
         assert all(r == "completed" for r in results), results

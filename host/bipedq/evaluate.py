@@ -36,6 +36,16 @@ def load_table(path: str | Path):
     return tablefile.read_table_file(path)
 
 
+def greedy_env_action(table, obs: dict) -> tuple[int, dict]:
+    """(experience, env action) the firmware takes with `table` on `obs`: the stage's experience
+    for a KTL table (else 0), its greedy action for the phase and state, and that action's bias
+    mean."""
+    phase, state = int(obs["phase"]), int(obs["state"])
+    e = table.experience_for_stage(int(obs["stage"])) if table.is_ktl else 0
+    a = table.greedy_action(e, phase, state)
+    return e, {"action": a, "bias_cdeg": np.asarray(table.bias_mean(e, phase, a), dtype=float)}
+
+
 def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = None,
                    env=None, reward_lambda: float = common.REWARD_LAMBDA) -> EvalResult:
     """One greedy episode of `table` on `terrain` (max_steps defaults to the terrain's episode
@@ -46,12 +56,9 @@ def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = N
     obs, info = env.reset(seed=seed)
     result = EvalResult()
     while result.steps < max_steps:
-        phase, state = int(obs["phase"]), int(obs["state"])
-        e = table.experience_for_stage(int(obs["stage"])) if table.is_ktl else 0
-        a = table.greedy_action(e, phase, state)
-        bias = np.asarray(table.bias_mean(e, phase, a), dtype=float)
-        obs, reward, terminated, truncated, info = env.step({"action": a, "bias_cdeg": bias})
-        result.actions.append(a)
+        e, action = greedy_env_action(table, obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        result.actions.append(action["action"])
         result.experiences.append(e)
         result.steps += 1
         result.distance_m = float(info.get("distance_m", 0.0))

@@ -30,6 +30,9 @@ from bipedq.faultproxy import FaultProxy, FaultSpec
 from bipedq.gen import messages as M
 
 FIRMWARES = ("native", "qemu")
+# Link settings of an upload through the fault proxy: at 1%, HELLO (before any round trip is
+# measured) needs many tries; delays of up to 5 ms per byte.
+FAULT_TIMEOUT_S, FAULT_RETRIES, FAULT_DELAY_MAX_S = 0.15, 20, 0.005
 
 
 class HilError(UserError):
@@ -77,8 +80,8 @@ def _virtual_robot_main(conn, terrain: str, seed: int) -> None:
         bus = Pty()
         os.set_blocking(bus.master, True)
         vr = VirtualRobot(bus.master, terrain=terrain, seed=seed)
-        history: list[tuple[float, bool]] = []  # (distance_m, fallen) after each control period
-        vr.on_period.append(lambda robot: history.append((float(robot.distance_m), bool(robot.fallen))))
+        distance_m: list[float] = []  # after each control period
+        vr.on_period.append(lambda robot: distance_m.append(float(robot.distance_m)))
         vr.start()
     except Exception as e:  # tell the parent why, instead of leaving it waiting
         conn.send(("error", f"{type(e).__name__}: {e}"))
@@ -89,12 +92,9 @@ def _virtual_robot_main(conn, terrain: str, seed: int) -> None:
             cmd, *arg = conn.recv()
         except EOFError:
             return
-        if cmd == "state":
-            conn.send({"distance_m": float(vr.distance_m), "fallen": bool(vr.fallen), "cycles": vr.cycles})
-        elif cmd == "after":  # the model as it was after arg[0] control periods
-            k = min(arg[0], len(history))
-            d, f = history[k - 1] if k > 0 else (0.0, False)
-            conn.send({"distance_m": d, "fallen": f, "cycles": k})
+        if cmd == "distance_after":  # the model as it was after arg[0] control periods
+            k = min(arg[0], len(distance_m))
+            conn.send(distance_m[k - 1] if k > 0 else 0.0)
         elif cmd == "silence":
             vr.silence(arg[0])
             conn.send(True)
@@ -128,12 +128,9 @@ class VirtualRobotProcess:
             raise HilError(f"the virtual robot did not answer {cmd[0]!r}")
         return self._conn.recv()
 
-    def state(self) -> dict:
-        return self._ask("state")
-
-    def after(self, periods: int) -> dict:
-        """distance_m and fallen as they were after `periods` control periods (SYNC_WRITEs)."""
-        return self._ask("after", periods)
+    def distance_after(self, periods: int) -> float:
+        """The distance walked (m) as it was after `periods` control periods (SYNC_WRITEs)."""
+        return self._ask("distance_after", periods)
 
     def silence(self, device_id: int) -> None:
         self._ask("silence", device_id)
@@ -302,6 +299,24 @@ class HilRig:
     def set_faults(self, to_firmware: FaultSpec | None = None, to_host: FaultSpec | None = None) -> None:
         self.proxy.set_faults(to_b=to_host, to_a=to_firmware)
 
+    def faulty_upload(self, p: float, table: bytes, time_limit_s: float | None = None) -> tuple[str, dict, float]:
+        """Upload `table` with every fault at per-byte probability p each way (delays up to
+        FAULT_DELAY_MAX_S) and return ('completed' or 'failed: why', the link's transfer stats,
+        seconds). The faults stay on; set_faults() clears them."""
+        from bipedq.link.client import LinkError
+        spec = FaultSpec.uniform(p, FAULT_DELAY_MAX_S)
+        self.set_faults(to_firmware=spec, to_host=spec)
+        started = time.monotonic()
+        link = self.link(timeout_s=FAULT_TIMEOUT_S, retries=FAULT_RETRIES)
+        try:
+            link.upload_table(table, time_limit_s=time_limit_s)
+            outcome = "completed"
+        except LinkError as e:
+            outcome = f"failed: {e}"
+        finally:
+            link.close()
+        return outcome, link.transfer_stats, time.monotonic() - started
+
     def close(self) -> None:
         if self.firmware:
             self.firmware.kill()
@@ -393,10 +408,10 @@ def walk(rig: HilRig, link, steps: int, timeout_s: float = 5.0, keep_telemetry: 
         rig.firmware.check_alive()
     # Where the robot was when the last counted cycle ended (the Python env stops there too):
     # every WALK cycle sent one SYNC_WRITE, i.e. advanced the model one period.
-    state = rig.robot.after(result.walk_cycles)
+    distance_m = rig.robot.distance_after(result.walk_cycles)
     link.set_mode(M.Mode.IDLE)
     link.set_telemetry(0)
-    result.distance_m = state["distance_m"]
+    result.distance_m = distance_m
     return result
 
 

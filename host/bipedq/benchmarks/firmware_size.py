@@ -84,8 +84,13 @@ def board_size(board: str) -> BoardSize | None:
     flash_region, ram_region = _board_regions(board)
     return BoardSize(board, image,
                      flash_bytes=sum(v for k, v in sections.items() if k in FLASH_SECTIONS),
-                     ram_static_bytes=sum(v for k, v in sections.items() if k in RAM_SECTIONS),
+                     ram_static_bytes=_ram_static_bytes(sections),
                      flash_region_bytes=flash_region, ram_region_bytes=ram_region)
+
+
+def _ram_static_bytes(sections: dict[str, int]) -> int:
+    """.data + .bss (and the like): RAM taken before the stack."""
+    return sum(v for k, v in sections.items() if k in RAM_SECTIONS)
 
 
 def largest_ram_symbols(elf: Path, count: int = 5) -> list[tuple[str, int]]:
@@ -316,8 +321,7 @@ def measure_stack_in_qemu(elf: Path) -> StackMeasurement:
             figures = exercise(board, table)
             ram = board.dump_ram(tmp_path / "ram.bin")
     used, region = stack_high_water_bytes(ram, elf)
-    sections = _sections(elf, "arm-none-eabi-size")
-    static = sum(v for k, v in sections.items() if k in RAM_SECTIONS)
+    static = _ram_static_bytes(_sections(elf, "arm-none-eabi-size"))
     return StackMeasurement(used, region, static, len(table), figures)
 
 

@@ -12,13 +12,6 @@ from __future__ import annotations
 import time
 
 
-def _time_per_call(fn, calls: int) -> float:
-    t0 = time.process_time()
-    for _ in range(calls):
-        fn()
-    return (time.process_time() - t0) / calls
-
-
 def _bipedal_walker(steps: int) -> float | None:
     try:
         import gymnasium as gym

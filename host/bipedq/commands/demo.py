@@ -130,20 +130,12 @@ def plot_zmp_trace(zmp_dmm: list[tuple[int, int]], png: Path, title: str) -> Non
 
 def write_gif(table_path: Path, gif: Path, steps: int, seed: int) -> bool:
     """A GIF of the table's greedy walk (as the firmware runs it), drawn by sim2d's renderer."""
-    import numpy as np
-
+    from bipedq.evaluate import greedy_env_action
     from bipedq.tablefile import read_table_file
     from sim2d.gif import record
 
     table = read_table_file(table_path)
-
-    def policy(obs) -> dict:  # exactly bipedq.evaluate's choice per phase
-        phase, state = int(obs["phase"]), int(obs["state"])
-        e = table.experience_for_stage(int(obs["stage"])) if table.is_ktl else 0
-        a = table.greedy_action(e, phase, state)
-        return {"action": a, "bias_cdeg": np.asarray(table.bias_mean(e, phase, a), dtype=float)}
-
-    record("flat", gif, phases=steps, seed=seed, every=2, policy=policy)
+    record("flat", gif, phases=steps, seed=seed, every=2, policy=lambda obs: greedy_env_action(table, obs)[1])
     from PIL import Image
 
     with Image.open(gif) as im:  # a still from the middle of the walk, for pages that show no GIF

@@ -300,7 +300,6 @@ class RobotLink:
         total = len(table)
         pace = _Pace(self.timeout_s, self.retries, window)
         stats = self.transfer_stats.setdefault("upload", TransferStats("upload"))
-        stats.bytes += total - acked
         started = time.monotonic()
         in_flight: dict[int, _Sent] = {}  # seq -> what it carried
         send_at = sent_max = acked
@@ -343,7 +342,6 @@ class RobotLink:
                     send_at = acked  # never below it: a stale ack (seq reused) can carry an older offset
         finally:
             stats.seconds += time.monotonic() - started
-            stats.rto_s = pace.rto_s
 
     def _send_tracked(self, msg: M.Message, offset: int, n: int, reply_wire: int | None,
                       in_flight: dict[int, _Sent], stats: TransferStats) -> None:
@@ -422,7 +420,6 @@ class RobotLink:
         out = bytearray(total)
         pace = _Pace(self.timeout_s, self.retries, window)
         stats = self.transfer_stats.setdefault("read", TransferStats("read"))
-        stats.bytes += total
         started = time.monotonic()
         todo: collections.deque[tuple[int, int]] = collections.deque()  # (offset, length) to ask again
         next_at, received = start, 0
@@ -468,7 +465,6 @@ class RobotLink:
                     todo = collections.deque([*_split(overtaken, pace.size), *todo])
         finally:
             stats.seconds += time.monotonic() - started
-            stats.rto_s = pace.rto_s
         return bytes(out)
 
 
@@ -477,17 +473,19 @@ class TransferStats:
     """What one transfer phase took: shown by the fault tests, useful when tuning a link."""
 
     phase: str
-    bytes: int = 0         # table bytes moved
     frames: int = 0        # chunk or read frames sent, retransmissions included
     frame_bytes: int = 0   # table bytes they carried (or asked for)
     timeouts: int = 0
     losses: int = 0        # gaps or overtaken reads: a frame lost without a timeout
     seconds: float = 0.0
-    rto_s: float = 0.0     # the retransmission timeout at the end
 
     def count_frame(self, n: int) -> None:
         self.frames += 1
         self.frame_bytes += n
+
+    def summary(self) -> str:
+        return (f"{self.phase}: {self.frames} frames, mean {self.mean_chunk:.1f} B, {self.losses} losses, "
+                f"{self.timeouts} timeouts, {self.seconds:.1f} s")
 
     @property
     def mean_chunk(self) -> float:
