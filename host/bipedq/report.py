@@ -134,7 +134,7 @@ def first_episode_reliably(values: np.ndarray, limit: float, window: int) -> int
 def seesaw_finish_m() -> float:
     """Walking distance from the robot's start to the seesaw board's far end."""
     from sim2d import terrain
-    return terrain.SEESAW_LENGTH_M / 2 - terrain.SEESAW_START_X_M
+    return terrain.SEESAW_FINISH_M
 
 
 def _plot_curves(ax, curves: dict[str, np.ndarray], window: int, ylabel: str):
@@ -317,8 +317,6 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
         reached = [v for v in values if v is not None]
         return np.median(reached) if len(reached) == len(values) else float("inf")
 
-    singles_finish = any(v is not None for e in ("flat", "uphill", "downhill")
-                         for v in full[f"seesaw_only_{e}"])
     reliable_window = max(5, min(50, n_eps // 20))
     steady = {n: [first_episode_reliably(s, 300 if n.startswith("flat") else 100, reliable_window)
                   for s in st[n]] for n in st if not n.startswith("seesaw")}
@@ -326,7 +324,12 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     steady.update({n: [first_episode_reliably(d, finish_m, ktl_window) for d in dist[n]]
                    for n in dist if n.startswith("seesaw")})
     greedy_finish = {n: [r.distance_m >= finish_m for r in greedy[n]] for n in greedy if n.startswith("seesaw")}
-    singles_greedy = any(any(greedy_finish[f"seesaw_only_{e}"]) for e in ("flat", "uphill", "downhill"))
+    # Per seed: KTL's table crosses, and none of that seed's experiences crosses alone (in
+    # training or greedily), so the crossing is the switching's doing.
+    single_crosses = [any(full[f"seesaw_only_{e}"][k] is not None or greedy_finish[f"seesaw_only_{e}"][k]
+                          for e in ("flat", "uphill", "downhill")) for k in range(seeds)]
+    ktl_met = [greedy_finish["seesaw_ktl"][k] and steady["seesaw_ktl"][k] is not None
+               and not single_crosses[k] for k in range(seeds)]
     verdicts = [
         ("CAQ walks >= 20% farther than DAQ over the last five episodes",
          gain >= 0.20, f"{100 * gain:+.0f}% (over the last tenth of the run: {100 * tail_gain:+.0f}%)"),
@@ -337,11 +340,10 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
          all(v is not None for v in steady["uphill_caq"] + steady["downhill_caq"]),
          f"steadily from: uphill {_fmt(steady['uphill_caq'])}, downhill {_fmt(steady['downhill_caq'])}"),
         ("KTL walks the seesaw within 100 episodes, no single experience finishes it",
-         all(greedy_finish["seesaw_ktl"]) and not singles_greedy
-         and not singles_finish,
-         f"KTL's final table finishes: {sum(greedy_finish['seesaw_ktl'])}/{seeds} seeds (steadily from "
-         f"{_fmt(steady['seesaw_ktl'])}); a single experience finished: "
-         f"{'yes' if singles_finish or singles_greedy else 'no'}"),
+         all(ktl_met),
+         f"KTL's final table crosses on {sum(greedy_finish['seesaw_ktl'])}/{seeds} seeds (steadily from "
+         f"{_fmt(steady['seesaw_ktl'])}); a single experience also crosses on "
+         f"{sum(single_crosses)}/{seeds} seeds; met on {sum(ktl_met)}/{seeds} seeds"),
     ]
     lines += ["", "## Targets (issue 5)", "", "| target | met | ours |", "|---|---|---|"]
     lines += [f"| {t} | {'yes' if ok else '**no**'} | {how} |" for t, ok, how in verdicts]
@@ -409,7 +411,9 @@ DIFFERENCES = [
     "- The seesaw board rests at 2.5 deg, the slopes' angle, so its halves are the uphill and "
     "downhill the experiences learned; at 5 deg no switch between them crossed it (docs/learners.md).",
     "- KTL's c of Eq. 10 is our reading: the number of grid cells the ZMP moved between s_t and s_t+1.",
-    "- 'Finishing' the seesaw is an episode whose distance reaches the board's far end (from the "
-    "robot's start on the near half: sim2d.terrain's SEESAW_START_X_M and SEESAW_LENGTH_M).",
+    "- 'Finishing' the seesaw is an episode whose distance reaches the board's far end "
+    "(sim2d.terrain.SEESAW_FINISH_M from the robot's start on the near half). The seesaw episode "
+    "ends there, crossed, not fallen: stepping 2 cm down off the board made every crossing a fall, "
+    "so Eq. 10 gave crossing the board the same -10 as falling on it, and KTL learned to stop short.",
     "- The paper shows one run per curve; we show the mean and spread of several seeds.",
 ]

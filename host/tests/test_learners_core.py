@@ -84,9 +84,9 @@ def test_ktl_reward_is_eq10_with_c_the_cells_moved():
     assert cells_moved(40, 40) == 0
     assert cells_moved(40, 41) == 1 and cells_moved(40, 50) == 1      # one cell right, diagonal
     assert cells_moved(0, 80) == 8                                    # corner to corner
-    assert ktl_reward(40, 40, False) == 0.0
-    assert ktl_reward(40, 42, False) == pytest.approx(math.exp(-2) - 1)
-    assert ktl_reward(40, 81, True) == -10.0
+    assert ktl_reward(40, 40) == 0.0
+    assert ktl_reward(40, 42) == pytest.approx(math.exp(-2) - 1)
+    assert ktl_reward(40, 81) == -10.0
 
 
 def _expert(drift_y):

@@ -78,10 +78,13 @@ class BioloidEnv(gym.Env):
 
     ## Episode End
     Terminated when bipedq.chain.perceive() says fallen after any control cycle (the rest of
-    the phase is not run). Truncation is left to the TimeLimit wrapper of the registered ids.
+    the phase is not run), or on the seesaw when a phase ends with the robot at the board's far
+    end (terrain.SEESAW_FINISH_M walked: crossed, the task done). Truncation is left to the
+    TimeLimit wrapper of the registered ids.
 
-    info: distance_m (forward progress along the terrain since reset), fallen, cycles (control
-    cycles since reset), board_stage (the terrain's true stage), perception.
+    info: distance_m (forward progress along the terrain since reset), fallen, crossed (the
+    seesaw's far end reached), cycles (control cycles since reset), board_stage (the
+    terrain's true stage), perception.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -124,7 +127,7 @@ class BioloidEnv(gym.Env):
         self.model = BipedModel(self.terrain, slope_deg=self.slope_deg, sensors=sensors,
                                 rng=self.np_random)
         self.clock = chain.GaitClock()
-        self._fallen = False
+        self._fallen = self._crossed = False
         registers = None
         while self.clock.phase == 0:  # settle in the stand pose
             registers = control_cycle(self.model, P.GAIT_STAND_POSE)
@@ -135,8 +138,8 @@ class BioloidEnv(gym.Env):
     def step(self, action):
         if self.model is None:
             raise RuntimeError("call reset() before step()")
-        if self._fallen:
-            raise RuntimeError("the robot has fallen: call reset()")
+        if self._fallen or self._crossed:
+            raise RuntimeError(f"the episode has ended ({'fallen' if self._fallen else 'crossed'}): call reset()")
         a, bias = self._parse_action(action)
         phase = self.clock.phase
         goals = self._goals(phase, a, bias)
@@ -148,7 +151,9 @@ class BioloidEnv(gym.Env):
                 break
         self._perceive(registers)
         reward = reward_eq9(self.perception, phase, self.reward_lambda)
-        return self._obs(), reward, self._fallen, False, self._info()
+        self._crossed = (self.terrain == "seesaw" and not self._fallen
+                         and self.model.distance_m >= T.SEESAW_FINISH_M)
+        return self._obs(), reward, self._fallen or self._crossed, False, self._info()
 
     def render(self):
         if self.render_mode != "rgb_array" or self.model is None:
@@ -207,5 +212,6 @@ class BioloidEnv(gym.Env):
     def _info(self) -> dict:
         m = self.model
         return {"distance_m": float(m.distance_m), "fallen": bool(self._fallen),
+                "crossed": bool(self._crossed),
                 "cycles": int(m.cycles), "board_stage": int(m.board_stage),
                 "perception": self.perception}

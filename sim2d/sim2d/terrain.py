@@ -37,6 +37,9 @@ SEESAW_REST_DEG = 2.5
 SEESAW_SPRING_NM_RAD = 36.0
 SEESAW_DAMPING_NMS_RAD = 2.0
 SEESAW_START_X_M = -0.30        # where the robot's ankles start, along the board from the pivot
+# Walking this far from the start brings the robot to the board's far end: the seesaw is
+# crossed and the episode ends there (stepping 2 cm down off the board is not the task).
+SEESAW_FINISH_M = SEESAW_LENGTH_M / 2 - SEESAW_START_X_M
 
 CAT_GROUND = 0b01
 CAT_ROBOT = 0b10

@@ -8,6 +8,7 @@ import sim2d
 from bipedq import chain
 from bipedq.gen import profile as P
 from sim2d.env import BioloidEnv, in_stable_region, reward_eq9
+from sim2d.terrain import SEESAW_FINISH_M
 
 ZERO_BIAS = np.zeros(7, np.float32)
 
@@ -97,7 +98,7 @@ def test_the_open_loop_gait_walks_with_some_constant_actions_and_falls_with_othe
     assert outcomes[8][2] and 7 <= outcomes[8][0] <= 30, outcomes
 
 
-def test_the_seesaw_board_passes_fig10s_three_stages():
+def test_the_seesaw_board_passes_fig10s_three_stages_and_the_episode_ends_crossed():
     env = BioloidEnv("seesaw")
     env.reset(seed=0)
     stages = set()
@@ -107,6 +108,19 @@ def test_the_seesaw_board_passes_fig10s_three_stages():
         if term:
             break
     assert stages == {0, 1, 2}
+    # E_short walks the 2.5-deg board to its far end: the episode ends there, not as a fall
+    assert term and info["crossed"] and not info["fallen"], info
+    assert info["distance_m"] >= SEESAW_FINISH_M
+    with pytest.raises(RuntimeError, match="crossed"):
+        env.step({"action": 0, "bias_cdeg": ZERO_BIAS})
+
+
+def test_only_the_seesaw_ends_at_a_distance():
+    env = BioloidEnv("flat")
+    env.reset(seed=0)
+    for _ in range(100):
+        _, _, term, _, info = env.step({"action": 0, "bias_cdeg": ZERO_BIAS})
+    assert not term and not info["crossed"] and info["distance_m"] > SEESAW_FINISH_M
 
 
 @pytest.mark.parametrize("kwargs, message", [

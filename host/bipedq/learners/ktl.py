@@ -47,9 +47,10 @@ def cells_moved(state: int, next_state: int) -> int:
     return max(abs(r1 - r0), abs(c1 - c0))
 
 
-def ktl_reward(state: int, next_state: int, fallen: bool) -> float:
-    """Eq. 10: -10 when falling down, else e^(-c) - 1."""
-    if fallen or next_state == P.STATE_FALLEN_STATE:
+def ktl_reward(state: int, next_state: int) -> float:
+    """Eq. 10: -10 when falling down (the next state is FALLEN), else e^(-c) - 1. An episode
+    that ends at the board's far end (crossed) is not a fall."""
+    if next_state == P.STATE_FALLEN_STATE:
         return FALL_REWARD
     return math.exp(-cells_moved(state, next_state)) - 1.0
 
@@ -115,7 +116,7 @@ class KTL:
               terminal: bool) -> None:
         # KTL ignores the env's Eq. 9 reward: it is judged by Eq. 10.
         c = self.config
-        r = ktl_reward(int(obs["state"]), int(next_obs["state"]), terminal)
+        r = ktl_reward(int(obs["state"]), int(next_obs["state"]))
         next_max = row_max(self.ktl_q[int(next_obs["stage"])])
         q_update(self.ktl_q, (int(obs["stage"]), decision.choice), r, next_max, terminal,
                  c.alpha, c.gamma)                                              # Eqs. 10, 1
