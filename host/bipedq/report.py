@@ -198,26 +198,28 @@ def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
     return [evaluate_table(load_table(runs / name / f"seed{s}"), terrain, seed=0) for s in range(seeds)]
 
 
-def best_fixed_switch(runs: Path, seed: int) -> tuple[float, tuple[int, ...]]:
-    """The farthest seesaw walk of any fixed stage -> experience assignment (3^3 of them) over
-    one seed's flat, uphill and downhill CAQ tables, each run as the firmware would: the most
-    a KTL table over these experiences can walk, whatever KTL learns."""
+def fixed_switches(runs: Path, seed: int) -> tuple[int, tuple[float, tuple[int, ...]]]:
+    """Every fixed stage -> experience assignment (3^3 of them) over one seed's flat, uphill and
+    downhill CAQ tables, each walked on the seesaw as the firmware would: (how many cross the
+    board, the farthest walk and its assignment). What a KTL table over these experiences can
+    do, whatever KTL learns."""
     import itertools
 
     from bipedq.learners import common
     from bipedq.learners.ktl import load_experience
     exps = [load_experience(runs / f"{e}_caq" / f"seed{seed}") for e in ("flat", "uphill", "downhill")]
     env = common.make_env("seesaw")
-    best = (-1.0, ())
+    best, crossing = (-1.0, ()), 0
     for assign in itertools.product(range(len(exps)), repeat=len(exps)):
         obs, info = env.reset(seed=0)
         for _ in range(common.EPISODE_STEPS["seesaw"]):
             e = exps[assign[int(obs["stage"])]]
-            obs, _, fallen, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
-            if fallen:
+            obs, _, ended, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
+            if ended:
                 break
+        crossing += info["crossed"]
         best = max(best, (float(info["distance_m"]), assign))
-    return best
+    return crossing, best
 
 
 def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_s: float | None,
@@ -305,10 +307,11 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     ]
     for e in ("flat", "uphill", "downhill"):
         lines.append(f"| ... {e} experience alone | {_fmt(full[f'seesaw_only_{e}'])} | never |")
-    ceiling = [best_fixed_switch(runs, s) for s in range(seeds)]
+    switches = [fixed_switches(runs, s) for s in range(seeds)]
     names = ("flat", "uphill", "downhill")
-    lines.append("| the farthest any fixed stage -> experience switch walks (of 27; rising, level, falling) | "
-                 + "; ".join(f"{d:.2f} m ({', '.join(names[i] for i in a)})" for d, a in ceiling)
+    lines.append("| fixed stage -> experience switches that cross the board, of 27 (the farthest walk; "
+                 "rising, level, falling) | "
+                 + "; ".join(f"{n} ({d:.2f} m: {', '.join(names[i] for i in a)})" for n, (d, a) in switches)
                  + " | |")
     tenth = max(1, n_eps // 10)
     tail_gain = dist["flat_caq"][:, -tenth:].mean() / max(dist["flat_daq"][:, -tenth:].mean(), 1e-9) - 1
