@@ -198,6 +198,27 @@ def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
     return [evaluate_table(load_table(runs / name / f"seed{s}"), terrain, seed=0) for s in range(seeds)]
 
 
+LAST_POLICY_EPISODES = 10
+
+
+def _last_policy_steps(runs: Path, name: str, seed: int, terrain: str) -> tuple[float, float]:
+    """Mean steps of a run's last learner (its checkpoint, not table.bin), frozen, over
+    LAST_POLICY_EPISODES fresh episodes: (greedy as the firmware runs it, exploring as in
+    training at the run's last epsilon with CAQ's sampled bias). Separates what the policy
+    knows from what its exploration costs."""
+    from bipedq.learners import common, trainer
+    meta, arrays = trainer.read_checkpoint(runs / name / f"seed{seed}" / "checkpoint.npz")
+    cfg = trainer.RunConfig(**meta["config"])
+    learner = trainer.make_learner(cfg)
+    learner.load_arrays(arrays)
+    env, after = common.make_env(terrain, cfg.reward_lambda), int(meta["episodes_done"])
+    episodes = range(after, after + LAST_POLICY_EPISODES)
+    greedy = [common.evaluate_greedy(env, learner, e, seed, cfg.steps_per_episode).steps for e in episodes]
+    trained = [common.run_episode(env, learner, e, seed, cfg.steps_per_episode, learn=False).steps
+               for e in episodes]
+    return float(np.mean(greedy)), float(np.mean(trained))
+
+
 def fixed_switches(runs: Path, seed: int) -> tuple[int, tuple[float, tuple[int, ...]]]:
     """Every fixed stage -> experience assignment (3^3 of them) over one seed's flat, uphill and
     downhill CAQ tables, each walked on the seesaw as the firmware would: (how many cross the
@@ -378,6 +399,21 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
         terrain = CAQ_EXPERIMENTS[n][1] if n in CAQ_EXPERIMENTS else "seesaw"
         lines.append(f"| {n} | {terrain} | {', '.join(f'{r.distance_m:.2f}' for r in results)} | "
                      f"{', '.join(str(r.steps) for r in results)} | {sum(r.fallen for r in results)}/{len(results)} |")
+    lines += [
+        "",
+        "## The last policy of each run, frozen",
+        "",
+        f"Mean steps over {LAST_POLICY_EPISODES} fresh episodes of the learner as the run left it "
+        "(its checkpoint, not the best table above): greedy as the firmware runs it (CAQ: B = Bm), "
+        "and exploring as in training (the last epsilon; CAQ: B sampled around Bm).",
+        "",
+        "| run | greedy, per seed | exploring, per seed |",
+        "|---|---|---|",
+    ]
+    for n, (_, terrain) in CAQ_EXPERIMENTS.items():
+        last = [_last_policy_steps(runs, n, s, terrain) for s in range(seeds)]
+        lines.append(f"| {n} | {', '.join(f'{g:.0f}' for g, _ in last)} | "
+                     f"{', '.join(f'{t:.0f}' for _, t in last)} |")
     lines += ["", "## Figures", ""]
     for fname, (title, *_rest) in figs.items():
         lines += [f"### {title}", "", f"![{title}]({rel}/{fname})", ""]
