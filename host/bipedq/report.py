@@ -193,6 +193,11 @@ def _fmt(values) -> str:
     return f"{int(np.median(values))} (seeds: {', '.join(map(str, values))})"
 
 
+def _status(all_met: bool, some_met: bool):
+    """A target's verdict: True (met), "partly" (met in part, the row says which part) or False."""
+    return True if all_met else ("partly" if some_met else False)
+
+
 def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
     from bipedq.evaluate import evaluate_table, load_table
     return [evaluate_table(load_table(runs / name / f"seed{s}"), terrain, seed=0) for s in range(seeds)]
@@ -360,19 +365,26 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
         ("CAQ reaches full-length flat episodes (steadily) in fewer episodes than DAQ",
          median_or_never(steady["flat_caq"]) < median_or_never(steady["flat_daq"]),
          f"steadily from: CAQ {_fmt(steady['flat_caq'])}, DAQ {_fmt(steady['flat_daq'])}"),
-        ("uphill and downhill reach 100-step episodes (steadily)",
-         all(v is not None for v in steady["uphill_caq"] + steady["downhill_caq"]),
-         f"steadily from: uphill {_fmt(steady['uphill_caq'])}, downhill {_fmt(steady['downhill_caq'])}"),
+        ("uphill and downhill reach 100-step episodes",
+         _status(all(v is not None for v in steady["uphill_caq"] + steady["downhill_caq"]),
+                 all(v is not None for v in full["uphill_caq"] + full["downhill_caq"])
+                 and all(r.steps == 100 for n in ("uphill_caq", "downhill_caq") for r in greedy[n])),
+         f"first from: uphill {_fmt(full['uphill_caq'])}, downhill {_fmt(full['downhill_caq'])}; "
+         f"final tables walking 100: {sum(r.steps == 100 for r in greedy['uphill_caq'] + greedy['downhill_caq'])}"
+         f"/{2 * seeds}; steadily from: uphill {_fmt(steady['uphill_caq'])}, downhill {_fmt(steady['downhill_caq'])}"),
         ("KTL walks the seesaw within 100 episodes, no single experience finishes it",
-         all(ktl_met),
+         _status(all(ktl_met), any(ktl_met)),
          f"KTL's final table crosses on {sum(greedy_finish['seesaw_ktl'])}/{seeds} seeds (steadily from "
          f"{_fmt(steady['seesaw_ktl'])}); a single experience also crosses on "
          f"{sum(single_crosses)}/{seeds} seeds; met on {sum(ktl_met)}/{seeds} seeds"),
     ]
     lines += ["", "## Targets (issue 5)", "", "| target | met | ours |", "|---|---|---|"]
-    lines += [f"| {t} | {'yes' if ok else '**no**'} | {how} |" for t, ok, how in verdicts]
+    lines += [f"| {t} | {'**no**' if ok in (False, 'no') else ('yes' if ok is True else ok)} | {how} |"
+              for t, ok, how in verdicts]
     lines += [
         "",
+        "'Partly' means met in part: for the slopes, training episodes reach 100 steps and every "
+        "final table walks 100 but the training episodes do not stay there; for KTL, some seeds, not all.",
         f"'Steadily from' is the first episode after which 9 in 10 of the next {reliable_window} "
         f"({ktl_window} on the seesaw) reach the limit; a single early episode at the limit is "
         "exploration's luck, not learning (the next table shows whether episodes grow).",
