@@ -34,3 +34,19 @@ def test_hil_walk_takes_the_python_evaluations_actions(kind, steps, period_ms, t
     assert hil.steps == py.steps
     assert hil.fallen == py.fallen
     assert cmp.distance_error <= 0.05, f"distance {hil.distance_m:.4f} m vs {py.distance_m:.4f} m"
+
+
+def test_hil_ktl_table_crosses_the_seesaw_as_the_python_evaluation_does(seesaw_ktl_table):
+    # The firmware switches experiences by the sole's pitch, as KTL learned; the walk ends
+    # where the Python episode does, at the board's far end.
+    require_firmware("native")
+    cmp, _ = run_hil("native", seesaw_ktl_table, "seesaw", 100, seed=0, period_ms=2)
+    hil, py = cmp.hil, cmp.python
+    print(f"\nseesaw: {hil.steps} phases, actions agree {cmp.matching_actions}/{cmp.compared_phases}, "
+          f"experiences {sorted(set(hil.experiences))}, distance HIL {hil.distance_m:.4f} m vs "
+          f"Python {py.distance_m:.4f} m")
+    assert py.crossed and not py.fallen
+    assert hil.steps == py.steps and not hil.fallen
+    assert cmp.action_agreement >= 0.999 and hil.experiences == py.experiences
+    assert len(set(hil.experiences)) > 1, "KTL's table never switched experience"
+    assert cmp.distance_error <= 0.05, f"distance {hil.distance_m:.4f} m vs {py.distance_m:.4f} m"

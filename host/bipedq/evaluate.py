@@ -23,6 +23,7 @@ class EvalResult:
     distance_m: float = 0.0
     steps: int = 0
     fallen: bool = False
+    crossed: bool = False     # the seesaw's far end reached: the episode ended there
 
 
 def load_table(path: str | Path):
@@ -63,6 +64,7 @@ def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = N
         result.steps += 1
         result.distance_m = float(info.get("distance_m", 0.0))
         result.fallen = bool(info.get("fallen", terminated))
+        result.crossed = bool(info.get("crossed", False))
         if terminated or truncated:
             break
     return result

@@ -443,12 +443,16 @@ def compare(hil: WalkResult, python) -> Comparison:
 
 def run_hil(firmware: str, table_path: Path, terrain: str, steps: int, seed: int = 0,
             period_ms: int | None = None, keep_telemetry: bool = False, progress=None) -> tuple[Comparison, dict]:
-    """Boot, upload, walk, evaluate the same table in Python; (comparison, link/upload facts)."""
+    """Evaluate the table in Python, then boot, upload and walk the firmware as many phases (the
+    Python walk's, when it ends crossing the seesaw); (comparison, link/upload facts)."""
     from bipedq.evaluate import evaluate_table
     from bipedq.tablefile import read_table_file
 
     table = read_table_file(table_path)
     data = Path(table_path).read_bytes()
+    python = evaluate_table(table, terrain, seed=seed, max_steps=steps)
+    if python.crossed:       # the seesaw episode ends at the board's far end: so does the walk
+        steps = python.steps
     facts: dict = {}
     with HilRig(firmware, terrain=terrain, seed=seed, period_ms=period_ms) as rig:
         with rig.link() as link:
@@ -465,5 +469,4 @@ def run_hil(firmware: str, table_path: Path, terrain: str, steps: int, seed: int
             facts["generation"] = ack.active_generation
             facts["table_bytes"] = len(data)
             hil = walk(rig, link, steps, keep_telemetry=keep_telemetry)
-    python = evaluate_table(table, terrain, seed=seed, max_steps=steps)
     return compare(hil, python), facts

@@ -91,9 +91,7 @@ def test_ktl_reward_is_eq10_with_c_the_cells_moved():
 
 def _expert(drift_y):
     """An experience whose greedy action pushes the ZMP against a stage's drift (toy env)."""
-    greedy_actions = np.full((7, 82), 12 if drift_y > 0 else (4 if drift_y < 0 else 0))
-    return Experience("toy", np.zeros((7, 82, 16)), np.zeros((7, 16, 7), dtype=np.int64),
-                      np.zeros((7, 16, 7)), greedy_actions)
+    return Experience.constant(12 if drift_y > 0 else (4 if drift_y < 0 else 0))
 
 
 def test_ktl_learns_which_experience_suits_each_seesaw_stage():

@@ -98,22 +98,15 @@ def test_ctrl_c_on_the_command_line_leaves_a_resumable_run(tmp_path):
     assert len(read_log(log)["steps"]) == rows + 2 and (out / "table.bin").exists()
 
 
-def _constant_experience(action: int):
-    """An experience whose greedy action is `action` in every phase and state."""
-    from bipedq.learners.ktl import Experience
-    return Experience(f"constant {action}", np.zeros((7, 82, 16)), np.zeros((7, 16, 7), dtype=np.int64),
-                      np.zeros((7, 16, 7)), np.full((7, 82), action))
-
-
 def test_ktl_learns_a_switch_that_crosses_the_seesaw_where_no_experience_does():
     # On sim2d's seesaw NE_short (2), S_short (12) and SE_short (14), each held alone, fall
     # before the far end; 6 of the 27 fixed stage -> action switches cross, all with NE_short
     # while the board rises. KTL must find one within the paper's 100 episodes (it does on
     # seeds 0-7).
     from sim2d.terrain import SEESAW_FINISH_M
-    from bipedq.learners.ktl import KTL
+    from bipedq.learners.ktl import KTL, Experience
     env = common.make_env("seesaw")
-    experiences = [_constant_experience(a) for a in (2, 12, 14)]
+    experiences = [Experience.constant(a) for a in (2, 12, 14)]
     for e in experiences:
         alone = common.evaluate_greedy(env, KTL([e]), 0, 0, 100)
         assert alone.fallen and alone.distance_m < SEESAW_FINISH_M, (e.source, alone)

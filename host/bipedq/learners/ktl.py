@@ -64,6 +64,21 @@ class Experience:
     bias_var: np.ndarray          # float [7, 16, 7]
     greedy_actions: np.ndarray    # int   [7, 82]: the table's greedy action per phase, state
 
+    @classmethod
+    def constant(cls, action: int) -> "Experience":
+        """An experience that takes one paradigm action everywhere, with no bias: a fixed gait
+        to switch between (tests, and a baseline for what switching alone can do)."""
+        q = np.zeros((PHASES, STATES, len(P.ACTIONS_NAMES)))
+        q[:, :, action] = 1.0
+        return cls(f"constant {P.ACTIONS_NAMES[action]}", q,
+                   np.zeros((PHASES, len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES)), dtype=np.int64),
+                   np.zeros((PHASES, len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES))),
+                   np.full((PHASES, STATES), action, dtype=np.int64))
+
+    def policy_arrays(self):
+        """(q, bias_mean_cdeg, bias_var): written by trainer.export_table as a single table."""
+        return self.q, self.bias_mean_cdeg.astype(float), self.bias_var
+
     def env_action(self, phase: int, state: int) -> dict:
         """What this experience does in (phase, state), as the firmware runs its table: the
         greedy action and that action's bias mean."""
