@@ -36,13 +36,14 @@ def test_hil_walk_takes_the_python_evaluations_actions(kind, steps, period_ms, t
     assert cmp.distance_error <= 0.05, f"distance {hil.distance_m:.4f} m vs {py.distance_m:.4f} m"
 
 
-def test_hil_ktl_table_crosses_the_seesaw_as_the_python_evaluation_does(seesaw_ktl_table):
+@pytest.mark.parametrize("kind, period_ms", [("native", 2), ("qemu", None)])
+def test_hil_ktl_table_crosses_the_seesaw_as_the_python_evaluation_does(kind, period_ms, seesaw_ktl_table):
     # The firmware switches experiences by the sole's pitch, as KTL learned; the walk ends
     # where the Python episode does, at the board's far end.
-    require_firmware("native")
-    cmp, _ = run_hil("native", seesaw_ktl_table, "seesaw", 100, seed=0, period_ms=2)
+    require_firmware(kind)
+    cmp, _ = run_hil(kind, seesaw_ktl_table, "seesaw", 100, seed=0, period_ms=period_ms)
     hil, py = cmp.hil, cmp.python
-    print(f"\nseesaw: {hil.steps} phases, actions agree {cmp.matching_actions}/{cmp.compared_phases}, "
+    print(f"\n{kind} seesaw: {hil.steps} phases, actions agree {cmp.matching_actions}/{cmp.compared_phases}, "
           f"experiences {sorted(set(hil.experiences))}, distance HIL {hil.distance_m:.4f} m vs "
           f"Python {py.distance_m:.4f} m")
     assert py.crossed and not py.fallen

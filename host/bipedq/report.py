@@ -379,7 +379,7 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
          f"{sum(single_crosses)}/{seeds} seeds; met on {sum(ktl_met)}/{seeds} seeds"),
     ]
     lines += ["", "## Targets (issue 5)", "", "| target | met | ours |", "|---|---|---|"]
-    lines += [f"| {t} | {'**no**' if ok in (False, 'no') else ('yes' if ok is True else ok)} | {how} |"
+    lines += [f"| {t} | {ok if isinstance(ok, str) else ('yes' if ok else '**no**')} | {how} |"
               for t, ok, how in verdicts]
     lines += [
         "",
