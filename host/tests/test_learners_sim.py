@@ -116,3 +116,24 @@ def test_ktl_learns_a_switch_that_crosses_the_seesaw_where_no_experience_does():
     walk = common.evaluate_greedy(env, ktl, 100, 0, 100)
     assert not walk.fallen and walk.distance_m >= SEESAW_FINISH_M, (walk, ktl.ktl_q)
     assert ktl.ktl_q[0].argmax() == 0, ktl.ktl_q       # NE_short while the board rises
+
+
+def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
+    # scripts/caq_variants.py reproduces docs/learners.md's CAQ table; keep it running
+    import importlib.util
+    from pathlib import Path
+
+    from bipedq.learners.trainer import read_checkpoint
+    path = Path(__file__).resolve().parents[2] / "scripts" / "caq_variants.py"
+    spec = importlib.util.spec_from_file_location("caq_variants", path)
+    variants = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(variants)
+    bias_means = {}
+    for name in variants.VARIANTS:
+        first, last = variants.train_variant(name, 0, 5, tmp_path / name)
+        assert first > 0 and last > 0
+        bias_means[name] = read_checkpoint(tmp_path / name / "checkpoint.npz")[1]["bias_mean_cdeg"]
+    assert np.all(bias_means["fixed-mean"] == 0) and np.any(bias_means["printed"] != 0)
+    u = variants.DIRECTIONS[:, None, :]                   # along-action: Bm stays on each action's line
+    bm = np.moveaxis(bias_means["along-action"], 1, 0)    # [action][phase][element]
+    assert np.allclose(bm - (bm * u).sum(-1, keepdims=True) * u, 0, atol=1e-6)
