@@ -12,8 +12,17 @@ from sim2d.model import BipedModel, control_cycle
 from sim2d.virtual_robot import FOOT_IDS, VirtualRobot, open_pty
 
 
+# dynamixel-sdk waits 2 x its 16 ms USB latency timer (+2 ms) for a status packet. On a loaded
+# 2-core machine the virtual robot's thread can answer later than that (seen once in four
+# fresh-clone runs: COMM_RX_TIMEOUT on a foot read), as the firmware boards' bus timeout is
+# raised for the same reason (docs/architecture.md). 100 ms makes the wait about 0.2 s.
+SDK_LATENCY_TIMER_MS = 100
+
+
 @pytest.fixture
-def bus():
+def bus(monkeypatch):
+    import dynamixel_sdk.port_handler
+    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", SDK_LATENCY_TIMER_MS)
     master, slave, path = open_pty()
     vr = VirtualRobot(master, terrain="flat", seed=0).start()
     port = PortHandler(path)
