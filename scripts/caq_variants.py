@@ -8,7 +8,9 @@ none: `printed`), T scaled to the run as `bipedq report` does, and prints the me
 first and the last tenth. `bias-sweep` holds a table and walks it with a constant bias on one
 element, then with Gaussian noise on all seven: what the bias can change on sim2d.
 
-These variants are experiments, not learners: bipedq.learners.caq is the paper's CAQ.
+These variants are experiments, not learners: bipedq.learners.caq is the paper's CAQ. A run's
+checkpoint does not record its variant (it reads as a CAQ run): keep variant runs in their own
+directories, away from `bipedq report`'s.
 """
 from __future__ import annotations
 
@@ -28,7 +30,8 @@ DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
 
 class AlongActionCAQ(caq.CAQ):
     """B = Bm + b*u_a, b ~ N(0, Bv): the bias varies along the action's own direction (Fig. 6's
-    "bounds of one direction"), one Gaussian per step instead of seven."""
+    "bounds of one direction"), one Gaussian per step instead of seven. The per-element clip to
+    the bias limit can take B off that line, rarely (|B| of 3 deg on an element)."""
 
     def act(self, obs, episode, rng, greedy_only=False):
         if greedy_only:
@@ -68,7 +71,7 @@ class NoFallMeanCAQ(caq.CAQ):
     def learn(self, obs, decision, reward, next_obs, terminal):
         keep = self.bias_mean_cdeg[int(obs["phase"]) - 1, decision.choice].copy()
         super().learn(obs, decision, reward, next_obs, terminal)
-        if terminal:
+        if int(next_obs["state"]) == P.STATE_FALLEN_STATE:
             self.bias_mean_cdeg[int(obs["phase"]) - 1, decision.choice] = keep
 
 

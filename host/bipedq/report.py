@@ -131,12 +131,6 @@ def first_episode_reliably(values: np.ndarray, limit: float, window: int) -> int
     return int(ok[0]) + 1 if ok.size else None
 
 
-def seesaw_finish_m() -> float:
-    """Walking distance from the robot's start to the seesaw board's far end."""
-    from sim2d import terrain
-    return terrain.SEESAW_FINISH_M
-
-
 def _plot_curves(ax, curves: dict[str, np.ndarray], window: int, ylabel: str):
     for label, runs in curves.items():
         x = np.arange(1, runs.shape[1] + 1)
@@ -224,18 +218,17 @@ def _last_policy_steps(runs: Path, name: str, seed: int, terrain: str) -> tuple[
     return float(np.mean(greedy)), float(np.mean(trained))
 
 
-def fixed_switches(runs: Path, seed: int) -> tuple[int, tuple[float, tuple[int, ...]]]:
+def fixed_switches(runs: Path, seed: int) -> list[tuple[int, ...]]:
     """Every fixed stage -> experience assignment (3^3 of them) over one seed's flat, uphill and
-    downhill CAQ tables, each walked on the seesaw as the firmware would: (how many cross the
-    board, the farthest walk and its assignment). What a KTL table over these experiences can
-    do, whatever KTL learns."""
+    downhill CAQ tables, each walked on the seesaw as the firmware would: those that cross the
+    board. What a KTL table over these experiences can do, whatever KTL learns."""
     import itertools
 
     from bipedq.learners import common
     from bipedq.learners.ktl import load_experience
     exps = [load_experience(runs / f"{e}_caq" / f"seed{seed}") for e in ("flat", "uphill", "downhill")]
     env = common.make_env("seesaw")
-    best, crossing = (-1.0, ()), 0
+    crossing = []
     for assign in itertools.product(range(len(exps)), repeat=len(exps)):
         obs, info = env.reset(seed=0)
         for _ in range(common.EPISODE_STEPS["seesaw"]):
@@ -243,9 +236,9 @@ def fixed_switches(runs: Path, seed: int) -> tuple[int, tuple[float, tuple[int, 
             obs, _, ended, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
             if ended:
                 break
-        crossing += info["crossed"]
-        best = max(best, (float(info["distance_m"]), assign))
-    return crossing, best
+        if info["crossed"]:
+            crossing.append(assign)
+    return crossing
 
 
 def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_s: float | None,
@@ -283,9 +276,11 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     gain = last5_caq.mean() / last5_daq.mean() - 1 if last5_daq.mean() > 0 else float("nan")
     full = {n: [first_episode_reaching(s, 300 if n.startswith("flat") else 100) for s in st[n]]
             for n in st if not n.startswith("seesaw")}
-    finish_m = seesaw_finish_m()
-    full.update({n: [first_episode_reaching(d, finish_m) for d in dist[n]]
-                 for n in dist if n.startswith("seesaw")})
+    from sim2d.terrain import SEESAW_FINISH_M as finish_m
+    # a seesaw episode crossed when it ended at the far end, not fallen (the env's `crossed`)
+    crossed = {n: ((dist[n] >= finish_m) & (_stack(logs[n], "fallen") == 0)).astype(float)
+               for n in dist if n.startswith("seesaw")}
+    full.update({n: [first_episode_reaching(c, 1.0) for c in crossed[n]] for n in crossed})
     greedy = {n: _greedy_eval(runs, n, seeds, t) for n, (_, t) in CAQ_EXPERIMENTS.items()}
     greedy["seesaw_ktl"] = _greedy_eval(runs, "seesaw_ktl", seeds, "seesaw")
     for e in ("flat", "uphill", "downhill"):
@@ -335,10 +330,10 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
         lines.append(f"| ... {e} experience alone | {_fmt(full[f'seesaw_only_{e}'])} | never |")
     switches = [fixed_switches(runs, s) for s in range(seeds)]
     names = ("flat", "uphill", "downhill")
-    lines.append("| fixed stage -> experience switches that cross the board, of 27 (the farthest walk; "
-                 "rising, level, falling) | "
-                 + "; ".join(f"{n} ({d:.2f} m: {', '.join(names[i] for i in a)})" for n, (d, a) in switches)
-                 + " | |")
+    lines.append("| fixed stage -> experience switches that cross the board, of 27 (rising, level, falling) | "
+                 + "; ".join(f"seed {k}: {len(c)} (" + (", ".join("/".join(names[i] for i in a) for a in c)
+                                                        or "none") + ")"
+                             for k, c in enumerate(switches)) + " | |")
     tenth = max(1, n_eps // 10)
     tail_gain = dist["flat_caq"][:, -tenth:].mean() / max(dist["flat_daq"][:, -tenth:].mean(), 1e-9) - 1
 
@@ -350,9 +345,8 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     steady = {n: [first_episode_reliably(s, 300 if n.startswith("flat") else 100, reliable_window)
                   for s in st[n]] for n in st if not n.startswith("seesaw")}
     ktl_window = max(5, dist["seesaw_ktl"].shape[1] // 10)
-    steady.update({n: [first_episode_reliably(d, finish_m, ktl_window) for d in dist[n]]
-                   for n in dist if n.startswith("seesaw")})
-    greedy_finish = {n: [r.distance_m >= finish_m for r in greedy[n]] for n in greedy if n.startswith("seesaw")}
+    steady.update({n: [first_episode_reliably(c, 1.0, ktl_window) for c in crossed[n]] for n in crossed})
+    greedy_finish = {n: [r.crossed for r in greedy[n]] for n in greedy if n.startswith("seesaw")}
     # Per seed: KTL's table crosses, and none of that seed's experiences crosses alone (in
     # training or greedily), so the crossing is the switching's doing.
     single_crosses = [any(full[f"seesaw_only_{e}"][k] is not None or greedy_finish[f"seesaw_only_{e}"][k]
@@ -381,10 +375,12 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     lines += ["", "## Targets (issue 5)", "", "| target | met | ours |", "|---|---|---|"]
     lines += [f"| {t} | {ok if isinstance(ok, str) else ('yes' if ok else '**no**')} | {how} |"
               for t, ok, how in verdicts]
+    lines += [""]
+    if any(isinstance(ok, str) for _, ok, _ in verdicts):
+        lines.append("'Partly' means met in part: for the slopes, training episodes reach 100 steps and "
+                     "every final table walks 100 but the training episodes do not stay there; for KTL, "
+                     "some seeds, not all.")
     lines += [
-        "",
-        "'Partly' means met in part: for the slopes, training episodes reach 100 steps and every "
-        "final table walks 100 but the training episodes do not stay there; for KTL, some seeds, not all.",
         f"'Steadily from' is the first episode after which 9 in 10 of the next {reliable_window} "
         f"({ktl_window} on the seesaw) reach the limit; a single early episode at the limit is "
         "exploration's luck, not learning (the next table shows whether episodes grow).",

@@ -14,8 +14,8 @@ from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.common import Decision
 from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, Experience, cells_moved, ktl_reward
-from bipedq.learners.trainer import (RunConfig, _separate_greedy, read_checkpoint, read_eval_log,
-                                     read_log, train)
+from bipedq.learners.trainer import (BestPolicy, RunConfig, _separate_greedy, read_checkpoint,
+                                     read_eval_log, read_log, train)
 from learners_toyenv import toy_factory
 
 
@@ -87,6 +87,23 @@ def test_ktl_reward_is_eq10_with_c_the_cells_moved():
     assert ktl_reward(40, 40) == 0.0
     assert ktl_reward(40, 42) == pytest.approx(math.exp(-2) - 1)
     assert ktl_reward(40, 81) == -10.0
+
+
+def test_ktl_scores_an_episode_that_ends_crossed_by_eq10_not_as_a_fall():
+    ktl = KTL([_expert(+1), _expert(-1)])
+    d = Decision({"action": 0, "bias_cdeg": np.zeros(7)}, False, 1)
+    ktl.learn(obs(3, 40, stage=2), d, 0.0, obs(4, 40, stage=2), terminal=True)   # crossed
+    assert ktl.ktl_q[2, 1] == pytest.approx(0.0)                  # alpha * (e^0 - 1), no bootstrap
+    ktl.learn(obs(3, 40, stage=2), d, 0.0, obs(4, 81, stage=2), terminal=True)   # fell
+    assert ktl.ktl_q[2, 1] == pytest.approx(0.9 * -10.0)
+
+
+def test_the_best_policy_prefers_a_crossing_to_a_longer_walk_that_falls():
+    best, learner = BestPolicy(), DAQ()
+    best.offer(25, common.EpisodeResult(25, 78, 0.69, True, -12.0, 0), learner)
+    best.offer(50, common.EpisodeResult(50, 71, 0.71, False, -3.0, 0, crossed=True), learner)
+    best.offer(75, common.EpisodeResult(75, 100, 0.65, False, -4.0, 0), learner)   # slow, no cross
+    assert (best.episode, best.crossed) == (50, True)
 
 
 def _expert(drift_y):

@@ -130,10 +130,11 @@ def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
     spec.loader.exec_module(variants)
     bias_means = {}
     for name in variants.VARIANTS:
-        first, last = variants.train_variant(name, 0, 5, tmp_path / name)
-        assert first > 0 and last > 0
+        variants.train_variant(name, 0, 5, tmp_path / name)
         bias_means[name] = read_checkpoint(tmp_path / name / "checkpoint.npz")[1]["bias_mean_cdeg"]
     assert np.all(bias_means["fixed-mean"] == 0) and np.any(bias_means["printed"] != 0)
+    for name in ("quieter", "no-fall-mean", "along-action"):     # each changes the run
+        assert not np.array_equal(bias_means[name], bias_means["printed"]), name
     u = variants.DIRECTIONS[:, None, :]                   # along-action: Bm stays on each action's line
     bm = np.moveaxis(bias_means["along-action"], 1, 0)    # [action][phase][element]
     assert np.allclose(bm - (bm * u).sum(-1, keepdims=True) * u, 0, atol=1e-6)

@@ -96,6 +96,9 @@ def test_the_open_loop_gait_walks_with_some_constant_actions_and_falls_with_othe
         outcomes[a] = (n, info["distance_m"], term)
     assert outcomes[5][0] == 120 and not outcomes[5][2] and outcomes[5][1] > 1.0, outcomes
     assert outcomes[8][2] and 7 <= outcomes[8][0] <= 30, outcomes
+    assert info["fallen"] and not info["crossed"]
+    with pytest.raises(RuntimeError, match="fallen"):
+        env.step({"action": 8, "bias_cdeg": ZERO_BIAS})
 
 
 def test_the_seesaw_board_passes_fig10s_three_stages_and_the_episode_ends_crossed():

@@ -44,8 +44,7 @@ def run(args) -> int:
     from bipedq.learners.trainer import RunConfig, read_log, train
     quick = getattr(args, "quick", False)
     n = 5000 if quick else 30000
-    experience = Experience("bench", np.zeros((7, 82, 16)), np.zeros((7, 16, 7), dtype=np.int64),
-                            np.zeros((7, 16, 7)), np.zeros((7, 82), dtype=np.int64))
+    experience = Experience.constant(0)
     learner_us = {}
     for name, learner in (("daq", DAQ()), ("caq", CAQ()), ("ktl", KTL([experience] * 3))):
         learner_us[name] = _learner_us_per_step(learner, n)

@@ -29,7 +29,7 @@ def run(args) -> int:
         results.append(r)
         kind = "KTL" if table.is_ktl else "single"
         print(f"episode {seed}: {r.distance_m:.3f} m, {r.steps} steps, "
-              f"{'fell' if r.fallen else 'no fall'} ({kind} table)")
+              f"{'fell' if r.fallen else ('crossed' if r.crossed else 'no fall')} ({kind} table)")
         if args.actions:
             print("  actions:", " ".join(map(str, r.actions)))
             if table.is_ktl:

@@ -30,7 +30,11 @@ def report_lines(cmp, facts: dict, terrain: str) -> list[str]:
     from bipedq.monitor import fault_names
 
     hil, py = cmp.hil, cmp.python
-    return [
+    crossing = []
+    if terrain == "seesaw":
+        crossing = ["the Python walk crossed the board; the firmware walked as many phases" if py.crossed
+                    else "the Python walk did not cross the board"]
+    return crossing + [
         f"{'':24}{'firmware (HIL)':>18}{'Python evaluate':>18}",
         f"{'gait phases walked':24}{hil.steps:>18}{py.steps:>18}",
         f"{'distance (m)':24}{hil.distance_m:>18.3f}{py.distance_m:>18.3f}",

@@ -158,12 +158,13 @@ class EpisodeResult:
     fallen: bool
     return_: float
     random_steps: int
+    crossed: bool = False      # the seesaw's far end reached (the episode ended there)
 
 
 def run_episode(env, learner: Learner, episode: int, seed: int, max_steps: int,
                 learn: bool = True) -> EpisodeResult:
     """Algorithms 1 and 2's inner loop: perceive s, act, observe r and s', update, s <- s',
-    until a fall or max_steps phases."""
+    until the episode ends (a fall, or the seesaw crossed) or max_steps phases."""
     return _episode(env, learner, episode, seed, max_steps, episode_rng(seed, episode), learn, False)
 
 
@@ -192,7 +193,8 @@ def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng
         obs = next_obs
         if terminated or truncated:
             break
-    return EpisodeResult(episode, steps, distance, fallen, total, randoms)
+    return EpisodeResult(episode, steps, distance, fallen, total, randoms,
+                         bool(info.get("crossed", False)))
 
 
 def checked_array(arrays: dict, name: str, shape: tuple) -> np.ndarray:
@@ -210,7 +212,7 @@ def q_update(q: np.ndarray, index: tuple, reward: float, next_max: float, termin
              alpha: float, gamma: float) -> float:
     """Eq. 5 then Eq. 1 on one entry; returns dQ (the TD error, before the update).
 
-    A fall ends the episode, so its target has no bootstrap term."""
+    A terminal step (a fall, or the seesaw's far end reached) has no bootstrap term."""
     target = reward if terminal else reward + gamma * next_max
     dq = target - q[index]                   # Eq. 5: dQ = r + gamma * max Q(s', a') - Q(s, a)_old
     q[index] += alpha * dq                   # Eq. 1

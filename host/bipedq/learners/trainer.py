@@ -129,7 +129,8 @@ def save_checkpoint(path: Path, cfg: RunConfig, learner, episodes_done: int,
             "config": dataclasses.asdict(cfg)}
     arrays = {f"learner_{k}": v for k, v in learner.arrays().items()}
     if best is not None and best.arrays is not None:
-        meta["best"] = {"episode": best.episode, "steps": best.steps, "distance_m": best.distance_m}
+        meta["best"] = {"episode": best.episode, "steps": best.steps, "distance_m": best.distance_m,
+                        "crossed": best.crossed}
         arrays.update({f"best_{k}": v for k, v in best.arrays.items()})
     buf = io.BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta)), **arrays)
@@ -250,18 +251,20 @@ class _StopRequest:
 
 @dataclass
 class BestPolicy:
-    """The best greedy policy evaluated so far: most phases walked, then farthest. table.bin
+    """The best greedy policy evaluated so far: one that crossed the seesaw first, then most
+    phases walked, then farthest (a crossing ends the episode, so it can be shorter). table.bin
     holds it, not the last one: with alpha = 0.9 one fall rewrites the Q entry of a state the
     walk passes every gait cycle, so the last policy of a run can fall where an earlier one
     walked (docs/learners.md, "Evaluation")."""
     episode: int = -1
     steps: int = -1
     distance_m: float = 0.0
+    crossed: bool = False
     arrays: dict | None = None
 
     def offer(self, episode: int, r: common.EpisodeResult, learner) -> None:
-        if (r.steps, r.distance_m) > (self.steps, self.distance_m):
-            self.episode, self.steps, self.distance_m = episode, r.steps, r.distance_m
+        if (r.crossed, r.steps, r.distance_m) > (self.crossed, self.steps, self.distance_m):
+            self.episode, self.steps, self.distance_m, self.crossed = episode, r.steps, r.distance_m, r.crossed
             self.arrays = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
 
 
