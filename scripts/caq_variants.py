@@ -22,7 +22,7 @@ import numpy as np
 
 from bipedq.gen import profile as P
 from bipedq.learners import caq, common, trainer
-from bipedq.learners.common import ACTIONS, ELEMENTS, Decision, explore, greedy, random_index
+from bipedq.learners.common import ELEMENTS, Decision, choose
 
 DIRECTIONS = np.array(P.ACTIONS_DELTA_CDEG, dtype=float)
 DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
@@ -37,8 +37,7 @@ class AlongActionCAQ(caq.CAQ):
         if greedy_only:
             return super().act(obs, episode, rng, True)
         phase, state = int(obs["phase"]), int(obs["state"])
-        explored = explore(rng, episode, self.config.decay_T)
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], rng)
+        a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng)
         bias = self.bias_mean_cdeg[phase - 1, a] + rng.normal_elements()[0] * \
             self._spread_cdeg[phase - 1][a] * DIRECTIONS[a]
         np.clip(bias, -self.config.bm_limit_cdeg, self.config.bm_limit_cdeg, out=bias)

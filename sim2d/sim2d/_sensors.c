@@ -40,7 +40,7 @@ static void sole_loads(const sim2d_plane *p, double inv_dt, double load[2], doub
     int have_frames = 0;
     double fx[2] = {0, 0}, fy[2] = {0, 0}, c[2] = {0, 0}, sn[2] = {0, 0};
     load[0] = load[1] = plus[0] = plus[1] = 0.0;
-    for (int k = 0; k < p->arb_ints->num; k += 3) {   /* ints: body a, body b, contact count */
+    for (int k = 0; k < p->arb_ints->num; k += p->arb_int_stride) {
         const uintptr_t a = ids[k], b = ids[k + 1];
         int side;
         if (a == p->foot_id[0] || b == p->foot_id[0]) side = 0;
@@ -53,7 +53,7 @@ static void sole_loads(const sim2d_plane *p, double inv_dt, double load[2], doub
             }
             have_frames = 1;
         }
-        const double *f = arb + (int64_t)(k / 3) * p->arb_stride;
+        const double *f = arb + (int64_t)(k / p->arb_int_stride) * p->arb_stride;
         const double n = fabs(f[0] * f[2] + f[1] * f[3]) * inv_dt;
         double u = (0.5 * (f[4] + f[6]) - fx[side]) * c[side] + (0.5 * (f[5] + f[7]) - fy[side]) * sn[side];
         if (ids[k + 2] == 2) {   /* two-point contact: its impulse shared equally */

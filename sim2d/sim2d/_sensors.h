@@ -11,7 +11,8 @@ typedef struct {
     void *space;
     pm_floats *body_floats; pm_ints *body_ints; void *body_data;
     pm_floats *arb_floats; pm_ints *arb_ints; void *arb_data;
-    int32_t arb_stride;
+    int32_t arb_stride;         /* floats per arbiter record */
+    int32_t arb_int_stride;     /* ints per arbiter record: body a, body b, contact count */
     int32_t foot_row[2];        /* index of each foot's record in the body floats */
     uintptr_t foot_id[2];
     double sole_half_m;

@@ -556,7 +556,7 @@ class _CHotPath:
             c.arb_floats = ffi.cast("pm_floats *", addr(plane._buf._float_arr))
             c.arb_ints = ffi.cast("pm_ints *", addr(plane._buf._int_arr))
             c.arb_data = addr(plane._arb_data)
-            c.arb_stride = _ARB_STRIDE
+            c.arb_stride, c.arb_int_stride = _ARB_STRIDE, _ARB_INT_STRIDE
             c.foot_row = list(plane._foot_rows)
             c.foot_id = list(plane._foot_id_pair)
             c.sole_half_m = plane.sole_half_m

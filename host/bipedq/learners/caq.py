@@ -18,8 +18,7 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    checked_array, explore, greedy, q_update, random_index,
-                                    row_max)
+                                    checked_array, choose, q_update, row_max)
 from bipedq.learners.daq import DAQConfig
 
 
@@ -70,9 +69,7 @@ class CAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        explored = not greedy_only and explore(rng, episode, self.config.decay_T)
-        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], ties)
+        a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng, greedy_only)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()
             return Decision({"action": a, "bias_cdeg": bias}, False, a, bias)

@@ -119,6 +119,18 @@ def greedy(q_row: np.ndarray, rng: EpisodeDraws | None) -> int:
     return ties[0] if len(ties) == 1 else ties[int(rng.random() * len(ties))]
 
 
+def choose(q_row: np.ndarray, episode: int, decay_T: float, rng: EpisodeDraws,
+           greedy_only: bool = False) -> tuple[int, bool]:
+    """The paper's policy over one Q row: (index, explored). Learning: a random index when
+    explore() says so, else greedy with random ties. greedy_only (evaluating, as the firmware
+    runs a table): greedy with lowest-index ties, no exploration. A row of one choice (KTL with
+    one experience) leaves nothing to explore, and draws nothing."""
+    n = len(q_row)
+    if not greedy_only and n > 1 and explore(rng, episode, decay_T):
+        return random_index(rng, n), True
+    return greedy(q_row, None if greedy_only else rng), False
+
+
 def row_max(q_row: np.ndarray) -> float:
     """max over one Q row (via a list: faster than ndarray.max on 16 values)."""
     return max(q_row.tolist())

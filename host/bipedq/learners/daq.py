@@ -11,8 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    checked_array, explore, greedy, q_update, random_index,
-                                    row_max)
+                                    checked_array, choose, q_update, row_max)
 
 
 @dataclass
@@ -45,9 +44,7 @@ class DAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        explored = not greedy_only and explore(rng, episode, self.config.decay_T)
-        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
-        a = random_index(rng, ACTIONS) if explored else greedy(self.q[phase - 1, state], ties)
+        a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng, greedy_only)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
     def learn(self, obs: dict, decision: Decision, reward: float, next_obs: dict,

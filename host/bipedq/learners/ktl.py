@@ -21,8 +21,8 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq.gen import profile as P
-from bipedq.learners.common import (PHASES, STAGES, STATES, Decision, EpisodeDraws, checked_array,
-                                    explore, greedy, q_update, random_index, row_max)
+from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision,
+                                    EpisodeDraws, checked_array, choose, q_update, row_max)
 
 FALL_REWARD = -10.0
 
@@ -68,11 +68,10 @@ class Experience:
     def constant(cls, action: int) -> "Experience":
         """An experience that takes one paradigm action everywhere, with no bias: a fixed gait
         to switch between (tests, and a baseline for what switching alone can do)."""
-        q = np.zeros((PHASES, STATES, len(P.ACTIONS_NAMES)))
+        q = np.zeros((PHASES, STATES, ACTIONS))
         q[:, :, action] = 1.0
         return cls(f"constant {P.ACTIONS_NAMES[action]}", q,
-                   np.zeros((PHASES, len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES)), dtype=np.int64),
-                   np.zeros((PHASES, len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES))),
+                   np.zeros((PHASES, ACTIONS, ELEMENTS), dtype=np.int64), np.zeros((PHASES, ACTIONS, ELEMENTS)),
                    np.full((PHASES, STATES), action, dtype=np.int64))
 
     def policy_arrays(self):
@@ -121,10 +120,7 @@ class KTL:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state, stage = int(obs["phase"]), int(obs["state"]), int(obs["stage"])
-        explored = (not greedy_only and len(self.experiences) > 1
-                    and explore(rng, episode, self.config.decay_T))
-        ties = None if greedy_only else rng     # evaluating: the firmware's tie-break
-        e = random_index(rng, len(self.experiences)) if explored else greedy(self.ktl_q[stage], ties)
+        e, explored = choose(self.ktl_q[stage], episode, self.config.decay_T, rng, greedy_only)
         return Decision(self.experiences[e].env_action(phase, state), explored, e)
 
     def learn(self, obs: dict, decision: Decision, reward: float, next_obs: dict,

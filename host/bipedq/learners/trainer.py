@@ -358,8 +358,8 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
             if done % cfg.checkpoint_every == 0 and done < cfg.episodes:
                 save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
         save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
-    if not interrupted:
-        policy = make_learner(cfg)
-        policy.load_arrays(best.arrays if best.arrays is not None else learner.arrays())
-        export_table(table_path, policy, generation=generation or int(time.time()))
+    if not interrupted:        # the checkpoint holds the last policy; table.bin the best one
+        if best.arrays is not None:
+            learner.load_arrays(best.arrays)
+        export_table(table_path, learner, generation=generation or int(time.time()))
     return TrainSummary(out, done, interrupted, time.perf_counter() - t0, done - start)
