@@ -41,7 +41,7 @@ test-pio:
 	$(MAKE) -C firmware -f pio.mk test
 
 test-py:
-	$(PY) -P -m pytest -q  # -P: the checkout root on sys.path would shadow sim2d with its folder
+	$(PY) -m pytest -q
 
 demo: setup
 	$(VENV)/bin/bipedq demo --out out

@@ -21,9 +21,9 @@ $(BUILD)/core_tests: $(CORE_SRC) $(TEST_SRC) $(HEADERS) Makefile
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS_COMMON) $(SAN) -o $@ $(CORE_SRC) $(TEST_SRC) -lcjson
 
-# The end-to-end walk the firmware must reproduce, computed by host/bipedq/chain.py.
-$(BUILD)/chain_walk.json: test/chain_walk_vector.py ../host/bipedq/chain.py ../host/bipedq/gen/profile.py \
-		../host/bipedq/gen/messages.py ../host/bipedq/tablefile.py
+# The end-to-end walk the firmware must reproduce, computed by protocol/bipedq_core/chain.py.
+$(BUILD)/chain_walk.json: test/chain_walk_vector.py ../protocol/bipedq_core/chain.py ../protocol/bipedq_core/profile.py \
+		../protocol/bipedq_core/messages.py ../host/bipedq/tablefile.py
 	@mkdir -p $(BUILD)
 	$(PY) test/chain_walk_vector.py > $@.tmp && mv $@.tmp $@
 

@@ -68,7 +68,7 @@ def test_upload_to_nothing_is_one_clear_line(tmp_path, capsys):
 def test_monitor_records_the_firmwares_walk(native_rig, tmp_path, capsys):
     import csv
 
-    from bipedq.gen import messages as M
+    from bipedq_core import messages as M
 
     with native_rig.link() as link:
         link.upload_table(random_table_bytes(4))

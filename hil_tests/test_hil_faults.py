@@ -14,7 +14,7 @@ import pytest
 
 from hil_support import random_table_bytes
 
-from bipedq.gen.messages import TableReadSource
+from bipedq_core.messages import TableReadSource
 from bipedq.hil import HilRig, wait_active
 
 # (per-byte probability of each of the four faults, {board: (uploads, time limit per upload in

@@ -13,7 +13,7 @@ import pytest
 
 from hil_support import random_table_bytes
 
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 from bipedq.hil import HilRig
 
 # Generous on a loaded 2-core machine for QEMU (an emulated USART); the bound for native.

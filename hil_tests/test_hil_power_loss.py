@@ -16,7 +16,7 @@ import pytest
 
 from hil_support import random_table_bytes, require_firmware
 
-from bipedq.gen.messages import TableReadSource
+from bipedq_core.messages import TableReadSource
 from bipedq.hil import HilRig
 from bipedq.link.client import LinkError
 

@@ -14,8 +14,8 @@ import pytest
 
 from bipedq import paths
 from bipedq.benchmarks.firmware_size import QEMU_RAM_BYTES, QemuBoard, example_table, measure_stack_in_qemu
-from bipedq.gen import messages as M
-from bipedq.gen import profile as P
+from bipedq_core import messages as M
+from bipedq_core import profile as P
 
 ELF = paths.QEMU_FIRMWARE_ELF
 BUS_TIMEOUT_US = 2000  # the silent bus must not slow the link down: fail fast on it

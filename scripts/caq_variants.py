@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 from bipedq.learners import caq, common, trainer
 from bipedq.learners.common import ELEMENTS, Decision, choose
 

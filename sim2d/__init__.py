@@ -1,12 +1,26 @@
-"""The checkout's sim2d/ folder; the package itself is sim2d/sim2d/ (pyproject package-dir).
+"""sim2d: a fast sagittal + lateral pymunk model of the Bioloid humanoid, its foot sensors,
+four terrains, Gymnasium envs and a virtual Dynamixel robot (docs/sim2d.md).
 
-When the checkout root is on sys.path (`python -m ...` run from the root puts it first),
-Python would otherwise import this folder as an empty namespace package and shadow the
-installed sim2d. This shim makes `import sim2d` load the real package from sim2d/sim2d/:
-the same files, under the same module names, as the editable install gives."""
-import os as _os
+Importing sim2d registers sim2d/BioloidFlat-v0, BioloidUphill-v0, BioloidDownhill-v0 and
+BioloidSeesaw-v0 (TimeLimit: 300 phases on flat ground, 100 on slopes and the seesaw, as
+in the paper's Sec. IV).
+"""
+from __future__ import annotations
 
-__path__ = [_os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "sim2d")]
-__file__ = _os.path.join(__path__[0], "__init__.py")
-with open(__file__, encoding="utf-8") as _f:
-    exec(compile(_f.read(), __file__, "exec"))
+import gymnasium as gym
+
+from .env import BioloidEnv
+
+__all__ = ["BioloidEnv", "ENV_IDS"]
+
+ENV_IDS = {
+    "flat": ("sim2d/BioloidFlat-v0", 300),
+    "uphill": ("sim2d/BioloidUphill-v0", 100),
+    "downhill": ("sim2d/BioloidDownhill-v0", 100),
+    "seesaw": ("sim2d/BioloidSeesaw-v0", 100),
+}
+
+for _terrain, (_id, _steps) in ENV_IDS.items():
+    if _id not in gym.registry:
+        gym.register(id=_id, entry_point="sim2d.env:BioloidEnv", max_episode_steps=_steps,
+                     kwargs={"terrain": _terrain})

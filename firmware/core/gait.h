@@ -1,6 +1,6 @@
 /* Gait sequencing (paper Fig. 2) and the robot's modes.
  *
- * The clock mirrors host/bipedq/chain.py GaitClock exactly: phase 0 holds the stand pose for
+ * The clock mirrors protocol/bipedq_core/chain.py GaitClock exactly: phase 0 holds the stand pose for
  * BQ_GAIT_SETTLE_CYCLES, then phase 1 once, then phases 2..7 looping; bq_gait_tick() runs once
  * per cycle after the goals were sent. Modes: IDLE (servos not driven), STAND, WALK, STOP
  * (finish the phase, then STAND), SAFE (safe pose after a fall or a fault). */

@@ -1,5 +1,5 @@
 /* Perception: support foot, ZMP under it, and the 82-state grid (9x9 + FALLEN), mirroring
- * host/bipedq/chain.py (support_foot, grid_state, perceive, seesaw_stage) bit for bit. */
+ * protocol/bipedq_core/chain.py (support_foot, grid_state, perceive, seesaw_stage) bit for bit. */
 #ifndef BQ_STATE_H
 #define BQ_STATE_H
 

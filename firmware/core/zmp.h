@@ -1,5 +1,5 @@
 /* Zero moment point under one foot, paper Eq. 2, in integer 0.1 mm (the Cortex-M3 has no FPU).
- * Mirrors host/bipedq/chain.py zmp_dmm bit for bit: C division truncates toward zero, as
+ * Mirrors protocol/bipedq_core/chain.py zmp_dmm bit for bit: C division truncates toward zero, as
  * chain.div_trunc. Sensors: f1, f2 at the toe, f3, f4 at the heel; f2, f4 on the +x side. */
 #ifndef BQ_ZMP_H
 #define BQ_ZMP_H

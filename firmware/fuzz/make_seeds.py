@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "host"))
 
-from bipedq.gen import messages as M  # noqa: E402
+from bipedq_core import messages as M  # noqa: E402
 from bipedq.link.framing import encode_frame  # noqa: E402
 
 CYCLE = b"\xff\xff\xff"  # fuzz_robot runs a control cycle at this mark

@@ -3,7 +3,7 @@
 Each scenario is a random policy exported by bipedq.tablefile (the docs/architecture.md format)
 and a script of foot-board readings, one per control cycle; the expected mode, phase, state,
 action and 18 goal positions of each cycle come from the host's side of the parity contract:
-bipedq.tablefile's reader (greedy action, KTL experience, bias mean) and host/bipedq/chain.py
+bipedq.tablefile's reader (greedy action, KTL experience, bias mean) and protocol/bipedq_core/chain.py
 (perceive, element_angles_cdeg, goal_positions, seesaw_stage, GaitClock), stepped in the cycle
 order of docs/architecture.md. The firmware must reproduce them bit for bit."""
 from __future__ import annotations
@@ -15,8 +15,9 @@ import zlib
 
 import numpy as np
 
-from bipedq import chain, tablefile
-from bipedq.gen import profile as P
+from bipedq import tablefile
+from bipedq_core import chain
+from bipedq_core import profile as P
 
 PHASES, STATES, ACTIONS, ELEMENTS = tablefile.PHASES, tablefile.STATES, tablefile.ACTIONS, tablefile.ELEMENTS
 MODE_WALK, MODE_SAFE = 2, 4

@@ -1,4 +1,4 @@
-/* The shared vectors of protocol/vectors/ (written from host/bipedq/chain.py) against the
+/* The shared vectors of protocol/vectors/ (written from protocol/bipedq_core/chain.py) against the
  * firmware's ZMP, state and policy: parity, bit for bit. */
 #include <cjson/cJSON.h>
 #include <stdlib.h>

@@ -27,7 +27,7 @@ from pathlib import Path
 from bipedq import paths
 from bipedq.errors import UserError
 from bipedq.faultproxy import FaultProxy, FaultSpec
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 
 FIRMWARES = ("native", "qemu")
 # Link settings of an upload through the fault proxy: at 1%, HELLO (before any round trip is

@@ -1,6 +1,6 @@
 """Live telemetry: a terminal view of one control cycle, a CSV recorder, a ZMP trace plot.
 
-All three consume bipedq.gen.messages.Telemetry objects, whatever they came from (a live
+All three consume bipedq_core.messages.Telemetry objects, whatever they came from (a live
 RobotLink, a recorded stream), so the decode and record paths are testable without a robot.
 """
 from __future__ import annotations
@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from bipedq.gen import messages as M
-from bipedq.gen import profile as P
+from bipedq_core import messages as M
+from bipedq_core import profile as P
 
 FOOT_NAMES = ("right", "left")
 MODE_NAMES = {m.value: m.name.lower() for m in M.Mode}

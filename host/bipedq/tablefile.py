@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq import chain
+from bipedq_core import chain
 from bipedq.errors import UserError
-from bipedq.gen import messages as M
-from bipedq.gen import profile as P
+from bipedq_core import messages as M
+from bipedq_core import profile as P
 
 MAGIC = 0x54515142  # "BQQT" little-endian
 FORMAT_VERSION = 1

@@ -11,8 +11,8 @@ import serial
 
 from bipedq import monitor as mon
 from bipedq.cli import main
-from bipedq.gen import messages as M
-from bipedq.gen import profile as P
+from bipedq_core import messages as M
+from bipedq_core import profile as P
 from bipedq.link.framing import encode_frame
 
 

@@ -9,7 +9,7 @@ import zlib
 from dataclasses import dataclass, field
 from typing import Callable
 
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 from bipedq.link.framing import Framer, Received, encode_frame
 
 

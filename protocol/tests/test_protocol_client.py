@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from protocol_fake_robot import FakeRobot  # noqa: E402
 
 from bipedq import tablefile as T  # noqa: E402
-from bipedq.gen import messages as M  # noqa: E402
+from bipedq_core import messages as M  # noqa: E402
 from bipedq.link.client import LinkError, RobotError, RobotLink, SchemaMismatch  # noqa: E402
 
 

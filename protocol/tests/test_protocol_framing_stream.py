@@ -6,7 +6,7 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 from bipedq.link import framing as F
 
 u8 = st.integers(0, 0xFF)

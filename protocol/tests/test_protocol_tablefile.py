@@ -8,11 +8,11 @@ import zlib
 import numpy as np
 import pytest
 
-from bipedq import chain
+from bipedq_core import chain
 from bipedq import tablefile as T
 from bipedq.errors import UserError
-from bipedq.gen import messages as M
-from bipedq.gen import profile as P
+from bipedq_core import messages as M
+from bipedq_core import profile as P
 
 
 def make_table(experiences=1, ktl=False, seed=0, scale=5.0, generation=3) -> T.PolicyTable:

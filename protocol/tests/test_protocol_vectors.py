@@ -9,8 +9,8 @@ import zlib
 import pytest
 from cobs import cobs as reference_cobs
 
-from bipedq import chain
-from bipedq.gen import messages as M
+from bipedq_core import chain
+from bipedq_core import messages as M
 from bipedq.link import framing as F
 from bipedq.paths import VECTORS
 
@@ -159,7 +159,7 @@ def test_goal_vector(v):
 def test_policy_vectors_include_ties_and_clamping():
     greedy = {v["name"]: v["action"] for v in load("policy.json")["greedy"]}
     assert greedy["tie_lowest_index"] == 1 and greedy["all_equal"] == 0
-    from bipedq.gen import profile as P
+    from bipedq_core import profile as P
     goals = {v["name"]: v["goals"] for v in load("policy.json")["goals"]}
     assert any(g == hi for g, hi in zip(goals["clamp_high"], P.SERVOS_MAX_COUNT))
     assert any(g == lo for g, lo in zip(goals["clamp_low"], P.SERVOS_MIN_COUNT))

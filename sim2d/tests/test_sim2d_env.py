@@ -5,8 +5,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sim2d
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 from sim2d.env import BioloidEnv, in_stable_region, reward_eq9
 from sim2d.terrain import SEESAW_FINISH_M
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 from sim2d import body as B
 from sim2d import env as E
 from sim2d import learnability as LB

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 from sim2d import body as B
 from sim2d import model as M
 from sim2d.model import BipedModel, SensorModel, control_cycle

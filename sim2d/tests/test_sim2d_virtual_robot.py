@@ -6,7 +6,7 @@ import struct
 import pytest
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 from sim2d import dynamixel as D
 from sim2d.model import BipedModel, control_cycle
 from sim2d.virtual_robot import FOOT_IDS, VirtualRobot, open_pty

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 from sim2d.model import BipedModel, SensorModel, control_cycle
 
 RIGHT, LEFT = 0, 1

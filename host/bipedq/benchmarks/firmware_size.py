@@ -239,7 +239,7 @@ def example_table(generation: int = 1, seed: int = 0) -> bytes:
     import numpy as np
 
     from bipedq import tablefile
-    from bipedq.gen import profile as P
+    from bipedq_core import profile as P
 
     rng = np.random.default_rng(seed)
     phases, states = len(P.GAIT_PHASE_CYCLES), P.STATE_STATE_COUNT
@@ -260,7 +260,7 @@ def example_table(generation: int = 1, seed: int = 0) -> bytes:
 def exercise(board: QemuBoard, table: bytes) -> dict[str, float]:
     """Drive the image through what uses the most stack: the link, a table upload and read-back,
     stand and walk with telemetry (the bus is silent, so the robot faults to SAFE)."""
-    from bipedq.gen import messages as M
+    from bipedq_core import messages as M
     from bipedq.link.client import LinkError, RobotLink, table_generation
 
     figures = {}

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from bipedq import paths
 from bipedq.errors import UserError
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 TARGET_INSTRUCTIONS = 3000
 STEPS = ("phase_start", "mid_phase", "cycle")

@@ -38,7 +38,7 @@ def sample_table(experiences: int, ktl: bool) -> bytes:
 
 def upload_frames(table: bytes) -> tuple[list[bytes], list[bytes], list[bytes]]:
     """(host frames of the upload, the robot's TABLE_ACKs, its TABLE_DATA of the read-back)."""
-    from bipedq.gen import messages as M
+    from bipedq_core import messages as M
     from bipedq.link.framing import encode_frame
 
     crc = zlib.crc32(table)
@@ -54,7 +54,7 @@ def upload_frames(table: bytes) -> tuple[list[bytes], list[bytes], list[bytes]]:
 
 
 def efficiency_report(name: str, table: bytes) -> None:
-    from bipedq.gen import messages as M
+    from bipedq_core import messages as M
 
     host, acks, data_back = upload_frames(table)
     up = sum(map(len, host))

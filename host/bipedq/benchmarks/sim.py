@@ -29,15 +29,15 @@ def _bipedal_walker(steps: int) -> float | None:
 
 
 def _gait_goals(action: int):
-    from bipedq import chain
-    from bipedq.gen import profile as P
+    from bipedq_core import chain
+    from bipedq_core import profile as P
     return [chain.goal_positions(P.GAIT_KEYFRAMES[k], chain.element_angles_cdeg(action, [0] * 7))
             for k in range(7)]
 
 
 def _walk(cycles: int, per_phase, per_cycle, restart) -> float:
     """Seconds per control cycle of the open-loop gait, restarting (untimed) after a fall."""
-    from bipedq.gen import profile as P
+    from bipedq_core import profile as P
     done, spent, phase = 0, 0.0, 1
     state = restart()
     while done < cycles:
@@ -59,7 +59,7 @@ def _walk(cycles: int, per_phase, per_cycle, restart) -> float:
 def run(args) -> int:
     import numpy as np
 
-    from bipedq.gen import profile as P
+    from bipedq_core import profile as P
     from sim2d import model as M
     from sim2d.env import BioloidEnv, fallen_by_perceive
 

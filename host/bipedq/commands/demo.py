@@ -98,7 +98,7 @@ def plot_zmp_trace(zmp_dmm: list[tuple[int, int]], png: Path, title: str) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from bipedq.gen import profile as P
+    from bipedq_core import profile as P
 
     xs = [x / 10 for x, _ in zmp_dmm]
     ys = [y / 10 for _, y in zmp_dmm]

@@ -11,8 +11,8 @@ def register(sub) -> None:
 
 def describe(info, table, pong) -> list[str]:
     """The status report, one fact per line."""
-    from bipedq.gen import messages as M
-    from bipedq.gen import profile as P
+    from bipedq_core import messages as M
+    from bipedq_core import profile as P
 
     try:
         board = M.Board(info.board).name.lower()

@@ -23,7 +23,7 @@ def first_difference(a: bytes, b: bytes) -> int | None:
 def run(args) -> int:
     from bipedq.commands.upload import load_table
     from bipedq.errors import UserError
-    from bipedq.gen.messages import TableReadSource
+    from bipedq_core.messages import TableReadSource
     from bipedq.link.client import RobotLink
 
     data, table = load_table(args.table)

@@ -15,7 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from bipedq.errors import UserError
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 PHASES = len(P.GAIT_PHASE_CYCLES)          # 7 (paper Fig. 2)
 STATES = P.STATE_STATE_COUNT               # 82 = 9x9 ZMP cells + FALLEN (Fig. 4b)
@@ -109,7 +109,7 @@ def greedy(q_row: np.ndarray, rng: EpisodeDraws | None) -> int:
     learned yet holds q_init in every entry, and reading that as "the lowest index is best"
     would hand an untrained learner one fixed action everywhere (on sim2d's flat ground
     E_short, which happens to walk). Without rng, ties go to the lowest index, as
-    bipedq.chain.greedy_action and the firmware break them: the evaluated policy is the
+    bipedq_core.chain.greedy_action and the firmware break them: the evaluated policy is the
     exported table's."""
     if rng is None:
         return int(q_row.argmax())      # the method: a third of np.argmax's call cost

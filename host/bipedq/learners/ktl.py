@@ -2,7 +2,7 @@
 
 A second Q-learner sits above learned CAQ experiences (flat, uphill, downhill). Its state is
 the seesaw stage under the support foot (0 rising, 1 level, 2 falling: Fig. 10, from the sole
-pitch as bipedq.chain.seesaw_stage), its action picks which experience controls this gait
+pitch as bipedq_core.chain.seesaw_stage), its action picks which experience controls this gait
 phase. The chosen experience then acts exactly as the firmware runs it: the greedy action of
 its quantised table and that action's bias mean (no exploration inside an experience).
 
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from bipedq.errors import UserError
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision,
                                     EpisodeDraws, checked_array, choose, q_update, row_max)
 

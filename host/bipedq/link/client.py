@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterator
 
 from bipedq.errors import UserError
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 from bipedq.link.framing import Framer, Received, encode_frame
 
 POLICY_TABLE_ID = 1

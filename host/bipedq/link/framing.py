@@ -6,7 +6,7 @@
 
 `Framer` is pure: feed it bytes, it returns decoded messages and error events and counts
 errors, with the same checks in the same order as the C parser (the shared vectors in
-protocol/vectors/ pin both). The generated bipedq.gen.messages classes are the payload codecs.
+protocol/vectors/ pin both). The generated bipedq_core.messages classes are the payload codecs.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import struct
 from dataclasses import dataclass, field
 from typing import Iterator
 
-from bipedq.gen import messages as M
+from bipedq_core import messages as M
 
 HEADER_BYTES = 4
 CRC_BYTES = 2

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import pymunk
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 TERRAINS = ("flat", "uphill", "downhill", "seesaw")
 # The paper gives "about 5" (Sec. IV, Fig. 12) and "about 2.5" degrees (Sec. IV-A, the two

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 RIGHT, LEFT = 0, 1
 FALLEN = P.STATE_FALLEN_STATE

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 
 
 def trace(terrain: str = "flat", action: int = 5, phases: int = 60):

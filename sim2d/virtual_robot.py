@@ -19,8 +19,8 @@ import sys
 import threading
 import time
 
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 
 from . import dynamixel as D
 from .model import BipedModel, control_cycle

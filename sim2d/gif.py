@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 
 def record(terrain: str, out: Path, action: int = 5, phases: int = 100, seed: int = 0,

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 GRAVITY_M_S2 = 9.81
 FOOT_LENGTH_M = P.FOOT_LENGTH_DMM / 1e4

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 from . import body as B
 from . import gait

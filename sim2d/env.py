@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bipedq import chain
-from bipedq.gen import profile as P
+from bipedq_core import chain
+from bipedq_core import profile as P
 
 from . import terrain as T
 from .model import BipedModel, SensorModel, control_cycle
@@ -20,7 +20,7 @@ BIAS_LIMIT_CDEG = 3000.0
 
 
 def fallen_by_perceive(forces_mN, pitch_cdeg, roll_cdeg) -> bool:
-    """Exactly bipedq.chain.perceive(...).fallen, cheaper: the env asks it after every cycle
+    """Exactly bipedq_core.chain.perceive(...).fallen, cheaper: the env asks it after every cycle
     and builds the full Perception only at the end of the phase. Eq. 2 keeps the ZMP of a
     loaded foot on its sole, so a fall is an unloaded support foot or a tilted one."""
     right = forces_mN[0] + forces_mN[1] + forces_mN[2] + forces_mN[3]
@@ -57,7 +57,7 @@ class BioloidEnv(gym.Env):
     ## Action Space
     Dict(action=Discrete(16), bias_cdeg=Box(-3000, 3000, (7,))): a paradigm action of Fig. 6
     and the action bias B of Eq. 4 over the 7 elements (cdeg, rounded to int). The 18 goals
-    are bipedq.chain.goal_positions(keyframe[phase-1], element_angles_cdeg(action, bias)),
+    are bipedq_core.chain.goal_positions(keyframe[phase-1], element_angles_cdeg(action, bias)),
     held for the whole phase.
 
     ## Observation Space
@@ -77,7 +77,7 @@ class BioloidEnv(gym.Env):
     (sensor noise) comes from self.np_random.
 
     ## Episode End
-    Terminated when bipedq.chain.perceive() says fallen after any control cycle (the rest of
+    Terminated when bipedq_core.chain.perceive() says fallen after any control cycle (the rest of
     the phase is not run), or on the seesaw when a phase ends with the robot at the board's far
     end (terrain.SEESAW_FINISH_M walked: crossed, the task done). Truncation is left to the
     TimeLimit wrapper of the registered ids.

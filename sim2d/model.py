@@ -27,7 +27,7 @@ import pymunk
 import pymunk.batch as batch
 from pymunk._chipmunk_cffi import ffi as _ffi, lib as _cffi_lib
 
-from bipedq.gen import profile as P
+from bipedq_core import profile as P
 
 from . import _accel
 from . import body as B
