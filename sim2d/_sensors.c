@@ -87,7 +87,8 @@ void sim2d_registers(sim2d_model *m)
         const double toe = n * py, heel = n * (1.0 - py);
         const double corner[4] = {toe * (1.0 - px), toe * px, heel * (1.0 - px), heel * px};
         for (int k = 0; k < 4; k++) {
-            const double f = (corner[k] + m->noise_mN[4 * side + k]) + m->bias_mN;
+            const int i = 4 * side + k;
+            const double f = (corner[k] + m->noise_mN[i]) * m->gain[i] + m->offset_mN[i];
             int64_t v;
             if (f <= 0) v = 0;
             else if (m->quantum_mN <= 1) v = f >= m->saturated_mN ? m->saturated_mN : (int64_t)(f + 0.5);

@@ -29,7 +29,7 @@ typedef struct {
     int32_t substeps;
     double dt;
     double noise_mN[8];
-    double bias_mN;
+    double gain[8], offset_mN[8];  /* per force sensor: reading = gain * (force + noise) + offset */
     int32_t quantum_mN, saturated_mN;
     double pitch_offset_rad, cdeg_per_rad;
     int32_t forces_mN[8], pitch[2], roll[2];

@@ -11,7 +11,8 @@ from bipedq_core import chain
 from bipedq_core import profile as P
 
 from . import terrain as T
-from .model import BipedModel, SensorModel, control_cycle
+from .model import BipedModel, control_cycle
+from .robot import NOMINAL, RobotParams
 
 FALL_REWARD = -10.0
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
@@ -71,10 +72,16 @@ class BioloidEnv(gym.Env):
     stable_region_half_cells of the centre cell; else -lambda times the distance (cm) of the
     ZMP from the phase's ideal ZMP (robot profile [gait] ideal_zmp_dmm).
 
+    ## The robot
+    `robot=` (a sim2d.RobotParams) fixes the robot; `robots=` (a sim2d.family.RobotFamily, or
+    the name or path of a configs/robots/*.toml) draws a new one from the family at each reset.
+    reset(options={"robot": RobotParams}) walks that robot for one episode (held-out
+    evaluation). Default: the nominal robot.
+
     ## Starting State
-    reset(seed) rebuilds the pymunk spaces (deterministic replay), places the robot in
-    stand_pose and runs settle_cycles control cycles with stand_pose goals. All randomness
-    (sensor noise) comes from self.np_random.
+    reset(seed) rebuilds the pymunk spaces (deterministic replay), draws the robot (with
+    `robots=`), places it in stand_pose and runs settle_cycles control cycles with stand_pose
+    goals. All randomness (the robot drawn, sensor noise) comes from self.np_random.
 
     ## Episode End
     Terminated when bipedq_core.chain.perceive() says fallen after any control cycle (the rest of
@@ -84,15 +91,21 @@ class BioloidEnv(gym.Env):
 
     info: distance_m (forward progress along the terrain since reset), fallen, crossed (the
     seesaw's far end reached), cycles (control cycles since reset), board_stage (the
-    terrain's true stage), perception.
+    terrain's true stage), perception, robot (the RobotParams walking), robot_id (a short
+    label: "nominal", or the family's name and the draw's fingerprint).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, terrain: str = "flat", slope_deg: float | None = None,
                  reward_lambda: float = 0.3, sensor_noise_mN: float = 0.0,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, robot: RobotParams | None = None,
+                 robots=None):
         T.slope_for(terrain, slope_deg)  # validates terrain and slope
+        if robot is not None and robots is not None:
+            raise ValueError("give robot= (one robot) or robots= (a family), not both")
+        if robot is not None and not isinstance(robot, RobotParams):
+            raise ValueError(f"robot must be a sim2d.RobotParams, got {type(robot).__name__}")
         if not 0.0 <= reward_lambda <= 0.5:
             raise ValueError(f"reward_lambda must be within [0, 0.5] (paper Eq. 9), got {reward_lambda}")
         if sensor_noise_mN < 0:
@@ -104,6 +117,12 @@ class BioloidEnv(gym.Env):
         self.reward_lambda = float(reward_lambda)
         self.sensor_noise_mN = float(sensor_noise_mN)
         self.render_mode = render_mode
+        self.robot = robot or NOMINAL
+        if robots is not None:
+            from .family import load_family
+            robots = load_family(robots)
+        self.robots = robots
+        self.robot_id = "nominal"
         self.action_space = spaces.Dict({
             "action": spaces.Discrete(len(P.ACTIONS_NAMES)),
             "bias_cdeg": spaces.Box(-BIAS_LIMIT_CDEG, BIAS_LIMIT_CDEG, (len(P.ELEMENTS_NAMES),), np.float32),
@@ -123,8 +142,18 @@ class BioloidEnv(gym.Env):
     # ---- gym API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sensors = SensorModel(noise_mN=self.sensor_noise_mN)
-        self.model = BipedModel(self.terrain, slope_deg=self.slope_deg, sensors=sensors,
+        robot = (options or {}).get("robot")
+        if robot is not None:
+            if not isinstance(robot, RobotParams):
+                raise ValueError(f"options['robot'] must be a sim2d.RobotParams, got {type(robot).__name__}")
+        elif self.robots is not None:
+            robot = self.robots.draw(self.np_random)
+        else:
+            robot = self.robot
+        if self.sensor_noise_mN:
+            robot = robot.replace("sensors.noise_mN", self.sensor_noise_mN)
+        self.robot_id = robot_label(robot, self.robots)
+        self.model = BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
                                 rng=self.np_random)
         self.clock = chain.GaitClock()
         self._fallen = self._crossed = False
@@ -214,4 +243,12 @@ class BioloidEnv(gym.Env):
         return {"distance_m": float(m.distance_m), "fallen": bool(self._fallen),
                 "crossed": bool(self._crossed),
                 "cycles": int(m.cycles), "board_stage": int(m.board_stage),
-                "perception": self.perception}
+                "perception": self.perception, "robot": m.robot, "robot_id": self.robot_id}
+
+
+def robot_label(robot: RobotParams, family=None) -> str:
+    """'nominal', or '<family or custom>-<8 hex digits of the parameters>'."""
+    if robot == NOMINAL:
+        return "nominal"
+    import zlib
+    return f"{family.name if family is not None else 'custom'}-{zlib.crc32(repr(robot).encode()):08x}"

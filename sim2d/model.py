@@ -32,6 +32,8 @@ from bipedq_core import profile as P
 from . import _accel
 from . import body as B
 from . import terrain as T
+from .robot import (NOMINAL, Link, RobotParams, backlash_rad, joint_angle_rad, present_count,
+                    servo_error_left_per_s)
 
 CONTROL_PERIOD_S = P.ROBOT_CONTROL_PERIOD_MS / 1000.0
 SUBSTEPS = 1                     # physics steps per control period (100 Hz: stable, see docs)
@@ -39,20 +41,14 @@ PHYSICS_DT_S = CONTROL_PERIOD_S / SUBSTEPS
 SOLVER_ITERATIONS = 10
 CORNER_RADIUS_M = 0.002
 COLLISION_SLOP_M = 0.0005        # allowed ground penetration
-SOLE_FRICTION = 1.0
-# The sole's bottom is a shallow arc whose edges stand SOLE_EDGE_RISE_M above its middle (a
-# loaded rubber sole's rounded pressure profile): the contact, and with it the ZMP, rolls
-# continuously across the sole as the foot tips, instead of jumping to one of two corners.
-# 0 = a flat sole on two corner contacts. Value: docs/sim2d.md, "Sole shape".
-SOLE_EDGE_RISE_M = 0.004        # lateral plane: the -x/+x edges
-SOLE_TOE_HEEL_RISE_M: float | None = 0.004  # sagittal plane: toe and heel (None: as lateral)
+# The sole's bottom is a shallow arc whose edges stand RobotParams.sole's rises above its
+# middle (a loaded rubber sole's rounded pressure profile): the contact, and with it the ZMP,
+# rolls continuously across the sole as the foot tips, instead of jumping to one of two
+# corners. A rise of 0 = a flat sole on two corner contacts. docs/sim2d.md, "Sole shape".
 SOLE_ARC_VERTICES = 11
-# pymunk space damping, the share of every body's velocity kept after one second (1.0 = none).
-# Stands in for what the rigid model lacks: the servos' gear friction and back-EMF braking and
-# the rubber sole's hysteresis. Without it the sway never loses energy, the open-loop gait has
-# no stable limit cycle and one odd action can make the robot fall 150 phases later, which no
-# learner over the ZMP state could attribute (docs/sim2d.md, "Learnability").
-VELOCITY_KEPT_PER_S = 0.3
+# Dissipation is RobotParams.velocity_kept_per_s (pymunk space damping): it stands in for what
+# the rigid model lacks, the servos' gear friction and back-EMF braking and the rubber sole's
+# hysteresis (docs/sim2d.md, "Dissipation").
 JOINT_ERROR_LEFT_PER_S = 1e-9    # pivots: correct a displaced anchor within ~50 ms
 RIGHT, LEFT = 0, 1
 SIDES = ("r", "l")
@@ -83,14 +79,6 @@ def _batched_data(fields, buf: batch.Buffer):
     return data
 
 
-@dataclass
-class SensorModel:
-    """Imperfections of the force sensors: Gaussian noise, a constant bias, quantisation."""
-    noise_mN: float = 0.0
-    bias_mN: float = 0.0
-    quantum_mN: int = 1
-
-
 _UNMODELLED_COUNTS_PER_PERIOD = B.SERVO_MAX_SPEED_RAD_S * CONTROL_PERIOD_S / B.RAD_PER_COUNT
 _JOINT_OF_SERVO = {j.index: j for j in B.SERVO_JOINTS}
 
@@ -117,13 +105,14 @@ def _sub(p, q):
 class Plane:
     """One planar model: a space, named bodies, servo joints, the two feet."""
 
-    def __init__(self, name: str, gravity: tuple[float, float]):
+    def __init__(self, name: str, gravity: tuple[float, float], robot: RobotParams):
         self.name = name
+        self.robot = robot
         self.space = pymunk.Space()
         self.space.gravity = gravity
         self.space.iterations = SOLVER_ITERATIONS
         self.space.collision_slop = COLLISION_SLOP_M  # pymunk's default (0.1) is for pixels
-        self.space.damping = VELOCITY_KEPT_PER_S
+        self.space.damping = robot.velocity_kept_per_s
         self.bodies: dict[str, pymunk.Body] = {}
         self.servos: dict[int, tuple[B.ServoJoint, pymunk.GearJoint]] = {}
         self.feet: tuple[pymunk.Body, pymunk.Body] | None = None
@@ -131,8 +120,11 @@ class Plane:
         self.sole_half_m = 0.0
         self._buf = batch.Buffer()
 
-    def link(self, name, mass, length, width, angle, origin, cog_sign=+1.0, collide=False):
-        """A link of `length` from its origin (its joint) along +y (cog_sign=+1) or -y."""
+    def link(self, name, link: Link, width, angle, origin, cog_sign=+1.0, collide=False,
+             com_across_m: float = 0.0):
+        """A robot.Link from its origin (its joint) along +y (cog_sign=+1) or -y; its centre
+        of mass com_m along it and com_across_m across it."""
+        mass, length = link.mass_kg, link.length_m
         moment = pymunk.moment_for_box(mass, (width, length)) + B.SERVO_ARMATURE_KG_M2
         b = pymunk.Body(mass, moment)
         b.center_of_gravity = (0.0, cog_sign * length / 2)
@@ -147,34 +139,38 @@ class Plane:
             self.space.add(box)
         self.bodies[name] = b
         self.bones.append((b, (0.0, 0.0), (0.0, cog_sign * length), width))
+        if link.com_m != length / 2 or com_across_m:
+            # set after placing: the body keeps its centre of mass where it was placed and
+            # its origin (the joint) moves; the pivots pull it back while the robot settles
+            b.center_of_gravity = (com_across_m, cog_sign * link.com_m)
         return b
 
     def foot(self, name, angle, ankle, sole_half):
-        moment = pymunk.moment_for_box(B.MASS_FOOT_KG, (2 * sole_half, 0.02)) + B.SERVO_ARMATURE_KG_M2
-        b = pymunk.Body(B.MASS_FOOT_KG, moment)
-        b.center_of_gravity = (0.0, -B.ANKLE_HEIGHT_M + B.FOOT_THICKNESS_M)
+        foot = self.robot.foot
+        moment = pymunk.moment_for_box(foot.mass_kg, (2 * sole_half, 0.02)) + B.SERVO_ARMATURE_KG_M2
+        b = pymunk.Body(foot.mass_kg, moment)
+        b.center_of_gravity = (0.0, -foot.com_m)
         b.position = ankle
         b.angle = angle
         self.space.add(b)
         for c in self._sole_shapes(b, sole_half):
-            c.friction = SOLE_FRICTION
+            c.friction = self.robot.sole.friction
             c.filter = pymunk.ShapeFilter(group=1, categories=T.CAT_ROBOT)
             self.space.add(c)
         self.bodies[name] = b
-        sole_y = -B.ANKLE_HEIGHT_M + B.FOOT_THICKNESS_M / 2
+        sole_y = -foot.length_m + B.FOOT_THICKNESS_M / 2
         self.bones.append((b, (-sole_half, sole_y), (sole_half, sole_y), B.FOOT_THICKNESS_M))
         self.bones.append((b, (0.0, 0.0), (0.0, sole_y), 0.02))
         return b
 
     def _sole_rise_m(self) -> float:
-        if self.name == "sagittal" and SOLE_TOE_HEEL_RISE_M is not None:
-            return SOLE_TOE_HEEL_RISE_M
-        return SOLE_EDGE_RISE_M
+        sole = self.robot.sole
+        return sole.toe_heel_rise_m if self.name == "sagittal" else sole.edge_rise_m
 
     def _sole_shapes(self, foot: pymunk.Body, sole_half: float) -> list:
         """The sole's ground contact: two corner circles (flat), or one convex polygon whose
-        bottom is a circular arc rising SOLE_EDGE_RISE_M to the edges (rocker)."""
-        bottom = -B.ANKLE_HEIGHT_M
+        bottom is a circular arc rising to the edges (rocker)."""
+        bottom = -self.robot.foot.length_m
         rise = self._sole_rise_m()
         if rise <= 0.0:
             return [pymunk.Circle(foot, CORNER_RADIUS_M, (x, bottom + CORNER_RADIUS_M))
@@ -192,13 +188,34 @@ class Plane:
         return j
 
     def servo(self, joint: B.ServoJoint, count: int) -> None:
-        q = B.joint_angle_rad(joint, count)
-        j = pymunk.GearJoint(self.bodies[joint.parent], self.bodies[joint.child], q, 1.0)
-        j.max_force = B.SERVO_STALL_TORQUE_NM
-        j.max_bias = B.SERVO_MAX_SPEED_RAD_S
-        j.error_bias = B.servo_error_left_per_s(joint)
+        """The joint's servo: a GearJoint whose phase is the goal angle, or, with backlash, a
+        RotaryLimitJoint whose band around the goal is the gear train's free play; this
+        robot's servo's torque and speed limits and stiffness; its damping, if any."""
+        robot = self.robot
+        spec = robot.servos[joint.index]
+        parent, child = self.bodies[joint.parent], self.bodies[joint.child]
+        q = joint_angle_rad(robot, joint, count)
+        play = backlash_rad(robot, joint) / 2
+        if play > 0:
+            j = pymunk.RotaryLimitJoint(parent, child, q - play, q + play)
+        else:
+            j = pymunk.GearJoint(parent, child, q, 1.0)
+        j.max_force = spec.stall_torque_nm
+        j.max_bias = spec.no_load_speed_rad_s
+        j.error_bias = servo_error_left_per_s(robot, joint)
         self.space.add(j)
+        if spec.damping_nm_s_rad > 0:  # a spring of zero stiffness: torque = -c * relative speed
+            self.space.add(pymunk.DampedRotarySpring(parent, child, 0.0, 0.0, spec.damping_nm_s_rad))
         self.servos[joint.index] = (joint, j)
+
+    def set_servo_goal(self, index: int, count: int) -> None:
+        joint, j = self.servos[index]
+        q = joint_angle_rad(self.robot, joint, count)
+        if isinstance(j, pymunk.GearJoint):
+            j.phase = q
+        else:
+            play = backlash_rad(self.robot, joint) / 2
+            j.min, j.max = q - play, q + play
 
     def read_state(self) -> None:
         """Fetch every body's angle and position in one batch call (after a step)."""
@@ -292,19 +309,25 @@ class Plane:
 
 
 class BipedModel:
-    """The robot on a terrain. set_goals() -> step_control_period() -> foot_registers()."""
+    """One robot (RobotParams, default the nominal one) on a terrain.
+    set_goals() -> step_control_period() -> foot_registers(). `rng` (or `seed`) draws the
+    force sensors' noise."""
 
     def __init__(self, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
-                 sensors: SensorModel | None = None, pose: tuple[int, ...] | None = None,
+                 robot: RobotParams = NOMINAL, pose: tuple[int, ...] | None = None,
                  rng: np.random.Generator | None = None, accelerated: bool = True):
         self.terrain_name = terrain
+        self.robot = robot
         pose = tuple(P.GAIT_STAND_POSE if pose is None else pose)
         slope = T.slope_for(terrain, slope_deg)
-        self.sensors = sensors or SensorModel()
+        if robot.floor.tilt_deg:
+            slope += math.radians(robot.floor.tilt_deg)
         self.rng = rng if rng is not None else np.random.default_rng(seed)
+        noise = [s.noise_mN for s in robot.sensors]
+        self._noise_mN = None if not any(noise) else (noise[0] if len(set(noise)) == 1 else np.array(noise))
         g = B.GRAVITY_M_S2
-        self.sag = Plane("sagittal", (-g * math.sin(slope), -g * math.cos(slope)))
-        self.lat = Plane("lateral", (0.0, -g * math.cos(slope)))
+        self.sag = Plane("sagittal", (-g * math.sin(slope), -g * math.cos(slope)), robot)
+        self.lat = Plane("lateral", (0.0, -g * math.cos(slope)), robot)
         self.terrain = T.Terrain(terrain, slope)
         self.goals = list(pose)
         self.present_unmodelled = {i: float(pose[i]) for i in B.UNMODELLED_SERVOS}
@@ -321,42 +344,42 @@ class BipedModel:
 
     # ---- construction: forward kinematics from the right foot, in the given pose ----
     def _q(self, index: int, pose) -> float:
-        return B.joint_angle_rad(_JOINT_OF_SERVO[index], pose[index])
+        return joint_angle_rad(self.robot, _JOINT_OF_SERVO[index], pose[index])
 
     def _build_sagittal(self, pose) -> None:
-        pl = self.sag
-        T.add_ground(pl.space)
+        pl, r = self.sag, self.robot
+        T.add_ground(pl.space, r.floor)
         if self.terrain_name == "seesaw":
             board, rest, _ = T.add_seesaw(pl.space)
             self.terrain.board = board
             foot_angle = rest
-            ankle = T.seesaw_surface_point(board, T.SEESAW_START_X_M, B.ANKLE_HEIGHT_M)
+            ankle = T.seesaw_surface_point(board, T.SEESAW_START_X_M, r.foot.length_m)
         else:
             foot_angle = 0.0
-            ankle = (0.0, B.ANKLE_HEIGHT_M)
+            ankle = (0.0, r.foot.length_m + T.ground_height_m(r.floor, 0.0))
         q = lambda i: self._q(i, pose)  # noqa: E731
         # right leg up from the foot: q = child - parent
         foot_r = foot_angle
         shank_r = foot_r + q(14)
         thigh_r = shank_r - q(12)
         torso = thigh_r - q(10)
-        knee_r = _add(ankle, _rot(shank_r, 0, B.SHANK_M))
-        hip = _add(knee_r, _rot(thigh_r, 0, B.THIGH_M))
+        knee_r = _add(ankle, _rot(shank_r, 0, r.shank.length_m))
+        hip = _add(knee_r, _rot(thigh_r, 0, r.thigh.length_m))
         # left leg down from the hip
         thigh_l = torso + q(11)
         shank_l = thigh_l + q(13)
         foot_l = shank_l - q(15)
-        knee_l = _sub(hip, _rot(thigh_l, 0, B.THIGH_M))
-        ankle_l = _sub(knee_l, _rot(shank_l, 0, B.SHANK_M))
+        knee_l = _sub(hip, _rot(thigh_l, 0, r.thigh.length_m))
+        ankle_l = _sub(knee_l, _rot(shank_l, 0, r.shank.length_m))
         shoulder = _add(hip, _rot(torso, 0, B.SHOULDER_ABOVE_HIP_M))
-        pl.link("torso", B.MASS_TORSO_KG, B.TORSO_HEIGHT_M, B.TORSO_DEPTH_M, torso, hip, collide=True)
-        pl.bodies["torso"].center_of_gravity = (0.0, B.TORSO_COM_ABOVE_HIP_M)
-        pl.link("arm_r", B.MASS_ARM_KG, B.ARM_M, 0.03, torso + q(0), shoulder, -1)
-        pl.link("arm_l", B.MASS_ARM_KG, B.ARM_M, 0.03, torso + q(1), shoulder, -1)
-        pl.link("thigh_r", B.MASS_THIGH_KG, B.THIGH_M, 0.035, thigh_r, knee_r)
-        pl.link("shank_r", B.MASS_SHANK_KG, B.SHANK_M, 0.035, shank_r, ankle)
-        pl.link("thigh_l", B.MASS_THIGH_KG, B.THIGH_M, 0.035, thigh_l, knee_l)
-        pl.link("shank_l", B.MASS_SHANK_KG, B.SHANK_M, 0.035, shank_l, ankle_l)
+        pl.link("torso", r.torso, B.TORSO_DEPTH_M, torso, hip, collide=True,
+                com_across_m=r.torso_com_forward_m)
+        pl.link("arm_r", r.arm, 0.03, torso + q(0), shoulder, -1)
+        pl.link("arm_l", r.arm, 0.03, torso + q(1), shoulder, -1)
+        pl.link("thigh_r", r.thigh, 0.035, thigh_r, knee_r)
+        pl.link("shank_r", r.shank, 0.035, shank_r, ankle)
+        pl.link("thigh_l", r.thigh, 0.035, thigh_l, knee_l)
+        pl.link("shank_l", r.shank, 0.035, shank_l, ankle_l)
         half = B.FOOT_LENGTH_M / 2
         pl.sole_half_m = half
         pl.feet = (pl.foot("foot_r", foot_r, ankle, half), pl.foot("foot_l", foot_l, ankle_l, half))
@@ -364,8 +387,8 @@ class BipedModel:
         pl.pivot("torso", "arm_r", up, (0, 0))
         pl.pivot("torso", "arm_l", up, (0, 0))
         for s in SIDES:
-            pl.pivot("torso", f"thigh_{s}", (0, 0), (0, B.THIGH_M))
-            pl.pivot(f"thigh_{s}", f"shank_{s}", (0, 0), (0, B.SHANK_M))
+            pl.pivot("torso", f"thigh_{s}", (0, 0), (0, r.thigh.length_m))
+            pl.pivot(f"thigh_{s}", f"shank_{s}", (0, 0), (0, r.shank.length_m))
             pl.pivot(f"shank_{s}", f"foot_{s}", (0, 0), (0, 0))
         for j in B.SERVO_JOINTS:
             if j.plane == "sagittal":
@@ -380,17 +403,18 @@ class BipedModel:
         st = self.sag.state
         knee, ankle, torso = self._leg_rows[side]
         ta = st[knee]
-        hx = st[knee + 1] - B.THIGH_M * math.sin(ta)   # thigh origin = knee; hip above it
-        hy = st[knee + 2] + B.THIGH_M * math.cos(ta)
+        thigh_m = self.robot.thigh.length_m
+        hx = st[knee + 1] - thigh_m * math.sin(ta)   # thigh origin = knee; hip above it
+        hy = st[knee + 2] + thigh_m * math.cos(ta)
         a = st[torso]
         return (hx - st[ankle + 1]) * -math.sin(a) + (hy - st[ankle + 2]) * math.cos(a)
 
     def _build_lateral(self, pose) -> None:
-        pl = self.lat
-        T.add_ground(pl.space)
+        pl, r = self.lat, self.robot
+        T.add_ground(pl.space, r.floor, lateral=True)
         q = lambda i: self._q(i, pose)  # noqa: E731
         lengths = [self.leg_length_m(RIGHT), self.leg_length_m(LEFT)]
-        ankle_r = (-B.HIP_HALF_WIDTH_M, B.ANKLE_HEIGHT_M)
+        ankle_r = (-B.HIP_HALF_WIDTH_M, r.foot.length_m)
         foot_r = 0.0
         leg_r = foot_r + q(16)
         torso = leg_r - q(8)
@@ -400,13 +424,14 @@ class BipedModel:
         leg_l = torso + q(9)
         ankle_l = _sub(hip_l, _rot(leg_l, 0, lengths[LEFT]))
         foot_l = leg_l - q(17)
-        pl.link("torso", B.MASS_TORSO_KG, B.TORSO_HEIGHT_M, B.TORSO_WIDTH_M, torso, centre, collide=True)
-        pl.bodies["torso"].center_of_gravity = (0.0, B.TORSO_COM_ABOVE_HIP_M)
+        pl.link("torso", r.torso, B.TORSO_WIDTH_M, torso, centre, collide=True,
+                com_across_m=r.torso_com_left_m)
         for s, sx in (("r", -1), ("l", +1)):
             shoulder = _add(centre, _rot(torso, sx * B.SHOULDER_HALF_WIDTH_M, B.SHOULDER_ABOVE_HIP_M))
-            pl.link(f"arm_{s}", B.MASS_ARM_KG, B.ARM_M, 0.03, torso + q(2 if s == "r" else 3), shoulder, -1)
-        pl.link("leg_r", B.MASS_LEG_KG, lengths[RIGHT], 0.035, leg_r, hip_r, -1)
-        pl.link("leg_l", B.MASS_LEG_KG, lengths[LEFT], 0.035, leg_l, hip_l, -1)
+            pl.link(f"arm_{s}", r.arm, 0.03, torso + q(2 if s == "r" else 3), shoulder, -1)
+        leg_kg = r.thigh.mass_kg + r.shank.mass_kg   # the one-piece leg of this plane
+        pl.link("leg_r", Link(leg_kg, lengths[RIGHT], lengths[RIGHT] / 2), 0.035, leg_r, hip_r, -1)
+        pl.link("leg_l", Link(leg_kg, lengths[LEFT], lengths[LEFT] / 2), 0.035, leg_l, hip_l, -1)
         half = B.FOOT_WIDTH_M / 2
         pl.sole_half_m = half
         pl.feet = (pl.foot("foot_r", foot_r, ankle_r, half), pl.foot("foot_l", foot_l, ankle_l, half))
@@ -437,16 +462,14 @@ class BipedModel:
                 if not 0 <= g <= 1023:
                     raise ValueError(f"goal position of servo {i + 1} out of 0..1023: {g}")
                 for plane in (self.sag, self.lat):
-                    hit = plane.servos.get(i)
-                    if hit is not None:
-                        hit[1].phase = B.joint_angle_rad(hit[0], g)
+                    if i in plane.servos:
+                        plane.set_servo_goal(i, g)
         self.goals = list(goals)
 
     def step_control_period(self) -> None:
         """Advance both planes one control period (SUBSTEPS physics steps) and read the foot
         boards' registers at its end."""
-        s = self.sensors
-        noise = self.rng.normal(0.0, s.noise_mN, 8).tolist() if s.noise_mN > 0 else None
+        noise = None if self._noise_mN is None else self.rng.normal(0.0, self._noise_mN, 8).tolist()
         if self._c is not None:
             self._registers = self._c.period(noise)
             self.sag._state = self.lat._state = None  # the C path refilled the buffers
@@ -496,13 +519,13 @@ class BipedModel:
         return self._registers
 
     def _registers_python(self, noise: list[float] | None):
-        s = self.sensors
         forces = self.corner_forces_mN()
         if noise is not None:
             forces = [f + e for f, e in zip(forces, noise)]
-        if s.bias_mN:
-            forces = [f + s.bias_mN for f in forces]
-        q = s.quantum_mN if s.quantum_mN > 1 else 1
+        sensors = self.robot.sensors
+        if any(s.gain != 1.0 or s.offset_mN for s in sensors):  # as _sensors.c: gain, then offset
+            forces = [f * s.gain + s.offset_mN for f, s in zip(forces, sensors)]
+        q = self.robot.force_quantum_mN
         sat = P.BUS_FORCE_SATURATED_MN
         if q == 1:
             mN = [0 if f <= 0 else (sat if f >= sat else int(f + 0.5)) for f in forces]
@@ -521,7 +544,7 @@ class BipedModel:
         for plane in (self.sag, self.lat):
             for i, (joint, _) in plane.servos.items():
                 a = plane.bodies[joint.child].angle - plane.bodies[joint.parent].angle
-                out[i] = min(1023, max(0, B.count_of_angle(joint, a)))
+                out[i] = min(1023, max(0, present_count(self.robot, joint, a)))
         for i, p in self.present_unmodelled.items():
             out[i] = int(round(p))
         return out
@@ -569,12 +592,13 @@ class _CHotPath:
         m.ankle_pivot = [addr(p) for p in model._lateral_ankle_ptrs]
         m.lateral_length = list(model._lateral_lengths)
         m.leg_rows = [list(r) for r in model._leg_rows]
-        m.thigh_m = B.THIGH_M
+        m.thigh_m = model.robot.thigh.length_m
         m.substeps = SUBSTEPS
         m.dt = PHYSICS_DT_S
-        s = model.sensors
-        m.bias_mN = float(s.bias_mN)
-        m.quantum_mN = int(s.quantum_mN)
+        sensors = model.robot.sensors
+        m.gain = [s.gain for s in sensors]
+        m.offset_mN = [s.offset_mN for s in sensors]
+        m.quantum_mN = model.robot.force_quantum_mN
         m.saturated_mN = P.BUS_FORCE_SATURATED_MN
         m.pitch_offset_rad = model.terrain.pitch_offset_rad()
         m.cdeg_per_rad = _CDEG_PER_RAD

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pymunk
 
 from bipedq_core import profile as P
@@ -22,6 +23,10 @@ TERRAINS = ("flat", "uphill", "downhill", "seesaw")
 DEFAULT_SLOPE_DEG = 2.5
 GROUND_FRICTION = 1.0
 GROUND_X_M = (-3.0, 12.0)
+# An uneven floor (RobotParams.floor.unevenness_m) has its bumps from just ahead of the standing
+# robot's toes to beyond where 300 flat phases end (about 3.2 m).
+BUMPS_START_M = 0.06
+BUMPS_END_M = 4.0
 
 # Seesaw: a 0.8 m board (the paper's experiment used a 35 cm x 80 cm board) that rests at
 # +/-2.5 degrees on its ends and is level when the robot stands over the pivot. 2.5 deg is the
@@ -78,11 +83,41 @@ def slope_for(terrain: str, slope_deg: float | None) -> float:
     return math.radians(deg if terrain == "uphill" else -deg)
 
 
-def add_ground(space: pymunk.Space) -> None:
-    seg = pymunk.Segment(space.static_body, (GROUND_X_M[0], -0.01), (GROUND_X_M[1], -0.01), 0.01)
-    seg.friction = GROUND_FRICTION
-    seg.filter = pymunk.ShapeFilter(categories=CAT_GROUND)
-    space.add(seg)
+def _bump_points(floor) -> list[tuple[float, float]]:
+    """The uneven floor's surface points (x, height) from BUMPS_START_M on: one every
+    floor.bump_spacing_m, heights uniform within +/- unevenness_m / 2, from floor.bumps_seed."""
+    n = int((BUMPS_END_M - BUMPS_START_M) / floor.bump_spacing_m) + 1
+    heights = np.random.default_rng(floor.bumps_seed).uniform(-0.5, 0.5, n) * floor.unevenness_m
+    heights[0] = 0.0            # the floor under the standing robot is level
+    return [(BUMPS_START_M + k * floor.bump_spacing_m, float(h)) for k, h in enumerate(heights)]
+
+
+def ground_height_m(floor, x_m: float) -> float:
+    """Height of the floor's surface at x (0 on a level floor and before the bumps start)."""
+    if floor.unevenness_m <= 0 or x_m <= BUMPS_START_M:
+        return 0.0
+    points = _bump_points(floor)
+    for (x0, h0), (x1, h1) in zip(points, points[1:]):
+        if x0 <= x_m <= x1:
+            return h0 + (h1 - h0) * (x_m - x0) / (x1 - x0)
+    return 0.0
+
+
+def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> None:
+    """The floor: one segment whose top is y = 0, or in the sagittal plane of an uneven floor
+    (floor.unevenness_m > 0) a chain of segments through _bump_points. Its friction is the
+    floor's (multiplying the sole's, as pymunk combines them)."""
+    friction = GROUND_FRICTION * (floor.friction if floor is not None else 1.0)
+    r = 0.01
+    if floor is None or floor.unevenness_m <= 0 or lateral:
+        points = [(GROUND_X_M[0], 0.0), (GROUND_X_M[1], 0.0)]
+    else:
+        points = [(GROUND_X_M[0], 0.0)] + _bump_points(floor) + [(BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
+    for (x0, h0), (x1, h1) in zip(points, points[1:]):
+        seg = pymunk.Segment(space.static_body, (x0, h0 - r), (x1, h1 - r), r)
+        seg.friction = friction
+        seg.filter = pymunk.ShapeFilter(categories=CAT_GROUND)
+        space.add(seg)
 
 
 def add_seesaw(space: pymunk.Space) -> tuple[pymunk.Body, float, float]:

@@ -47,17 +47,36 @@ def greedy_env_action(table, obs: dict) -> tuple[int, dict]:
     return e, {"action": a, "bias_cdeg": np.asarray(table.bias_mean(e, phase, a), dtype=float)}
 
 
+def table_policy(table):
+    """obs -> (experience, env action): the firmware's greedy lookup in `table`."""
+    return lambda obs: greedy_env_action(table, obs)
+
+
+def constant_policy(action: int):
+    """obs -> (0, env action): one paradigm action, zero bias, whatever the robot feels (the
+    open-loop gait every table is judged against)."""
+    env_action = {"action": int(action), "bias_cdeg": np.zeros(common.ELEMENTS)}
+    return lambda obs: (0, env_action)
+
+
 def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = None,
-                   env=None, reward_lambda: float = common.REWARD_LAMBDA) -> EvalResult:
+                   env=None, reward_lambda: float = common.REWARD_LAMBDA, robot=None) -> EvalResult:
     """One greedy episode of `table` on `terrain` (max_steps defaults to the terrain's episode
-    length: 300 flat, 100 otherwise)."""
+    length: 300 flat, 100 otherwise), on `robot` (a sim2d.RobotParams) or the env's robot."""
+    return walk(table_policy(table), env or common.make_env(terrain, reward_lambda), terrain,
+                seed, max_steps, robot)
+
+
+def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
+         robot=None) -> EvalResult:
+    """One episode of `policy` (obs -> (experience, env action)) until a fall, the seesaw
+    crossed or max_steps phases."""
     common.check_terrain(terrain)
-    env = env or common.make_env(terrain, reward_lambda)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=None if robot is None else {"robot": robot})
     result = EvalResult()
     while result.steps < max_steps:
-        e, action = greedy_env_action(table, obs)
+        e, action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         result.actions.append(action["action"])
         result.experiences.append(e)

@@ -8,7 +8,8 @@ from bipedq_core import chain
 from bipedq_core import profile as P
 from sim2d import body as B
 from sim2d import model as M
-from sim2d.model import BipedModel, SensorModel, control_cycle
+from sim2d.model import BipedModel, control_cycle
+from sim2d.robot import NOMINAL
 
 
 def gait_run(model, cycles, action=12):
@@ -24,12 +25,17 @@ def gait_run(model, cycles, action=12):
 
 
 @pytest.mark.skipif(M._ACCEL is None, reason="no C compiler: only the Python path exists")
-@pytest.mark.parametrize("terrain, sensors", [
-    ("flat", None), ("seesaw", SensorModel(80.0, 300.0, 20)), ("downhill", None)])
-def test_the_c_hot_path_and_the_python_path_give_bit_identical_runs(terrain, sensors):
+@pytest.mark.parametrize("terrain, robot", [
+    ("flat", NOMINAL),
+    ("seesaw", NOMINAL.replace("sensors.noise_mN", 80.0).replace("sensors.offset_mN", 300.0)
+     .replace("force_quantum_mN", 20)),
+    ("flat", NOMINAL.replace("sensors.gain", [0.9, 1.1, 1.0, 0.95, 1.05, 1.0, 0.8, 1.2])
+     .replace("sensors.offset_mN", [-50.0, 0, 0, 0, 0, 0, 0, 70.0])),
+    ("downhill", NOMINAL)])
+def test_the_c_hot_path_and_the_python_path_give_bit_identical_runs(terrain, robot):
     runs = []
     for accelerated in (True, False):
-        m = BipedModel(terrain, sensors=sensors, rng=np.random.default_rng(3), accelerated=accelerated)
+        m = BipedModel(terrain, robot=robot, rng=np.random.default_rng(3), accelerated=accelerated)
         assert (m._c is not None) == accelerated
         runs.append(gait_run(m, 400))
     assert runs[0] == runs[1]

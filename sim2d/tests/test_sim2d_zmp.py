@@ -4,7 +4,8 @@ import pytest
 
 from bipedq_core import chain
 from bipedq_core import profile as P
-from sim2d.model import BipedModel, SensorModel, control_cycle
+from sim2d.model import BipedModel, control_cycle
+from sim2d.robot import NOMINAL
 
 RIGHT, LEFT = 0, 1
 
@@ -68,8 +69,9 @@ def test_the_sensors_carry_the_robots_weight_standing():
 
 def test_sensor_noise_bias_and_quantisation():
     clean = BipedModel("flat")
-    noisy = BipedModel("flat", sensors=SensorModel(noise_mN=100.0, bias_mN=500.0, quantum_mN=50),
-                       rng=np.random.default_rng(1))
+    robot = NOMINAL.replace("sensors.noise_mN", 100.0).replace("sensors.offset_mN", 500.0) \
+        .replace("force_quantum_mN", 50)
+    noisy = BipedModel("flat", robot=robot, rng=np.random.default_rng(1))
     for _ in range(20):
         a = control_cycle(clean, P.GAIT_STAND_POSE)[0]
         b = control_cycle(noisy, P.GAIT_STAND_POSE)[0]

@@ -1,31 +1,56 @@
-"""`bipedq evaluate DIR --terrain T`: walk DIR/table.bin's greedy policy in sim2d."""
+"""`bipedq evaluate DIR --terrain T [--robots FAMILY --count N]`: walk DIR/table.bin's greedy
+policy in sim2d, on the nominal robot or on held-out robots of a family beside the open-loop gait."""
 from __future__ import annotations
 
 
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="run a trained table's greedy policy (as the firmware "
-                       "runs it) and report distance, steps and falls")
+                       "runs it) and report distance, steps and falls; with --robots, on held-out "
+                       "robots of a family beside the best constant gait")
     p.add_argument("run_dir", metavar="DIR", help="a run directory (or a table.bin file)")
-    p.add_argument("--terrain", required=True, help="flat, uphill, downhill or seesaw")
+    p.add_argument("--terrain", help="flat, uphill, downhill or seesaw (default: the run's)")
     p.add_argument("--episodes", type=int, default=1,
                    help="episodes (env seeds 0..N-1; the sim is deterministic per seed)")
     p.add_argument("--max-steps", type=int, help="phases per episode (default: 300 flat, 100 otherwise)")
     p.add_argument("--actions", action="store_true", help="also print the action of every phase")
+    p.add_argument("--robots", metavar="FAMILY", help="a robot family (configs/robots/NAME.toml or "
+                   "a path): walk N held-out robots of it, beside the best constant paradigm action")
+    p.add_argument("--count", type=int, default=50, help="with --robots: how many robots (default 50)")
+    p.add_argument("--robot-seed", type=int, default=0, help="with --robots: which held-out set "
+                   "(the family's held-out stream, never drawn by training; default 0)")
+    p.add_argument("--one-at-a-time", action="store_true", help="with --robots: also each range of "
+                   "the family at its ends on the nominal robot")
     p.set_defaults(func=run)
+
+
+def _terrain(args) -> str:
+    from pathlib import Path
+
+    from bipedq.errors import UserError
+    from bipedq.learners import common
+    if args.terrain:
+        return common.check_terrain(args.terrain)
+    ckpt = Path(args.run_dir) / "checkpoint.npz"
+    if ckpt.exists():
+        from bipedq.learners.trainer import read_checkpoint
+        return read_checkpoint(ckpt)[0]["config"]["terrain"]
+    raise UserError("--terrain is required (no run directory to read it from)")
 
 
 def run(args) -> int:
     from bipedq.errors import UserError
     from bipedq.evaluate import evaluate_table, load_table
     from bipedq.learners import common
-    common.check_terrain(args.terrain)
+    terrain = _terrain(args)
     if args.episodes < 1:
         raise UserError("--episodes must be at least 1")
     table = load_table(args.run_dir)
-    env = common.make_env(args.terrain)
+    if args.robots:
+        return _run_family(args, table, terrain)
+    env = common.make_env(terrain)
     results = []
     for seed in range(args.episodes):
-        r = evaluate_table(table, args.terrain, seed=seed, max_steps=args.max_steps, env=env)
+        r = evaluate_table(table, terrain, seed=seed, max_steps=args.max_steps, env=env)
         results.append(r)
         kind = "KTL" if table.is_ktl else "single"
         print(f"episode {seed}: {r.distance_m:.3f} m, {r.steps} steps, "
@@ -38,4 +63,33 @@ def run(args) -> int:
         n = len(results)
         print(f"mean over {n}: {sum(r.distance_m for r in results) / n:.3f} m, "
               f"{sum(r.steps for r in results) / n:.1f} steps, falls {sum(r.fallen for r in results)}/{n}")
+    return 0
+
+
+def _run_family(args, table, terrain: str) -> int:
+    import sys
+    import time
+
+    from bipedq import robustness
+    from bipedq.errors import UserError
+    if args.count < 1:
+        raise UserError("--count must be at least 1")
+    from tqdm import tqdm
+    t0 = time.perf_counter()
+    bar = (lambda xs: tqdm(xs, unit="robot", desc="held-out robots")) if sys.stderr.isatty() else None
+    result = robustness.held_out(table, terrain, args.robots, args.count, args.robot_seed,
+                                 args.max_steps, progress=bar)
+    for line in result.lines():
+        print(line)
+    print(f"  ({time.perf_counter() - t0:.1f} s)")
+    if result.table.full < result.baseline.full or (
+            result.table.full == result.baseline.full
+            and result.table.distance_summary()["mean"] <= result.baseline.distance_summary()["mean"]):
+        print("  the table does not beat the constant gait on these robots: not worth uploading")
+    if args.one_at_a_time:
+        action, rows = robustness.one_at_a_time(table, terrain, args.robots, args.max_steps)
+        print(f"one parameter at a time (nominal robot otherwise), phases walked: table | constant action {action}")
+        for r in rows:
+            value = r.value if not isinstance(r.value, tuple) else f"{r.value[0]}.. (each)"
+            print(f"  {r.path:<28} {r.end:<4} {str(value):<14} {r.table_steps:>4} | {r.baseline_steps:>4}")
     return 0

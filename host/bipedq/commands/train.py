@@ -22,6 +22,9 @@ def register(sub) -> None:
     p.add_argument("--reward-lambda", type=float, help="lambda of Eq. 9, in [0, 0.5] (default 0.1: docs/learners.md)")
     p.add_argument("--eval-every", type=int, metavar="N", help="episodes between greedy "
                    "evaluations (eval.csv; table.bin is the best one), default 25")
+    p.add_argument("--robots", metavar="FAMILY", help="train over a robot family "
+                   "(configs/robots/NAME.toml, or a path): a new robot each episode, and the "
+                   "greedy evaluations that choose table.bin judge over several of its robots")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a learner parameter, e.g. --set decay_T=50")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
@@ -64,7 +67,7 @@ def build_config(args):
     for key, value in (("algo", args.algo), ("terrain", args.terrain), ("episodes", args.episodes),
                        ("seed", args.seed), ("experiences", args.experience),
                        ("max_steps", args.max_steps), ("reward_lambda", args.reward_lambda),
-                       ("eval_every", args.eval_every)):
+                       ("eval_every", args.eval_every), ("robots", args.robots)):
         if value is not None:
             data[key] = value
     data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}

@@ -41,11 +41,21 @@ def check_terrain(terrain: str, allowed: tuple[str, ...] = TERRAINS) -> str:
     return terrain
 
 
-def make_env(terrain: str, reward_lambda: float = REWARD_LAMBDA):
-    """The sim2d env without its TimeLimit wrapper: the episode loop caps steps itself."""
+def make_env(terrain: str, reward_lambda: float = REWARD_LAMBDA, robots=None):
+    """The sim2d env without its TimeLimit wrapper: the episode loop caps steps itself.
+    robots: a robot family (name, path or sim2d.family.RobotFamily): a new robot each reset."""
     check_terrain(terrain)
     import sim2d  # heavy (pymunk); imported only when a run starts
-    return sim2d.BioloidEnv(terrain=terrain, reward_lambda=reward_lambda)
+    return sim2d.BioloidEnv(terrain=terrain, reward_lambda=reward_lambda, robots=robots)
+
+
+def load_robot_family(name_or_path):
+    """A sim2d robot family, or a UserError naming the file and the field that is wrong."""
+    from sim2d.family import FamilyError, load_family
+    try:
+        return load_family(name_or_path)
+    except FamilyError as e:
+        raise UserError(str(e)) from None
 
 
 # ---- seeding: the one place where a run's randomness comes from ---------------------------
@@ -171,6 +181,7 @@ class EpisodeResult:
     return_: float
     random_steps: int
     crossed: bool = False      # the seesaw's far end reached (the episode ended there)
+    robot_id: str = "nominal"  # the robot walked (info["robot_id"])
 
 
 def run_episode(env, learner: Learner, episode: int, seed: int, max_steps: int,
@@ -180,17 +191,19 @@ def run_episode(env, learner: Learner, episode: int, seed: int, max_steps: int,
     return _episode(env, learner, episode, seed, max_steps, episode_rng(seed, episode), learn, False)
 
 
-def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: int) -> EpisodeResult:
+def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: int,
+                    robot=None) -> EpisodeResult:
     """One episode of the learner's policy as the firmware runs it: the greedy action (the
     experience's, for KTL) with its bias mean, no exploration and no learning. Its own random
-    stream (ties between equal Q values), so evaluating never changes the training run."""
+    stream (ties between equal Q values), so evaluating never changes the training run.
+    robot: a sim2d.RobotParams to walk (default: the env's own robot, or its family's draw)."""
     rng = EpisodeDraws(np.random.default_rng([seed, episode, 2]))
-    return _episode(env, learner, episode, seed, max_steps, rng, False, True)
+    return _episode(env, learner, episode, seed, max_steps, rng, False, True, robot)
 
 
 def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
-             learn: bool, greedy_only: bool) -> EpisodeResult:
-    obs, info = env.reset(seed=env_seed(seed, episode))
+             learn: bool, greedy_only: bool, robot=None) -> EpisodeResult:
+    obs, info = env.reset(seed=env_seed(seed, episode), options=None if robot is None else {"robot": robot})
     total, randoms, steps, fallen, distance = 0.0, 0, 0, False, 0.0
     while steps < max_steps:
         decision = learner.act(obs, episode, rng, greedy_only)
@@ -206,7 +219,7 @@ def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng
         if terminated or truncated:
             break
     return EpisodeResult(episode, steps, distance, fallen, total, randoms,
-                         bool(info.get("crossed", False)))
+                         bool(info.get("crossed", False)), str(info.get("robot_id", "nominal")))
 
 
 def checked_array(arrays: dict, name: str, shape: tuple) -> np.ndarray:

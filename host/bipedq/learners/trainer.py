@@ -31,8 +31,13 @@ from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, KTLConfig, load_experience
 
 CHECKPOINT_FORMAT = 1
-LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_steps", "epsilon"]
-EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen"]
+LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_steps", "epsilon",
+              "crossed", "robot"]
+LOG_TEXT_FIELDS = ("robot",)     # the robot walked: "nominal" or the family draw's label
+# For a run over a robot family, steps / distance_m / fallen / crossed of eval.csv are the mean
+# steps and distance and the counts fallen and crossed over its SELECTION_ROBOTS robots.
+EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen", "crossed"]
+SELECTION_ROBOTS = 5
 ALGO_TERRAINS = {"daq": ("flat", "uphill", "downhill"), "caq": ("flat", "uphill", "downhill"),
                  "ktl": ("seesaw",)}
 HYPER_CLASSES = {"daq": DAQConfig, "caq": CAQConfig, "ktl": KTLConfig}
@@ -49,6 +54,8 @@ class RunConfig:
     max_steps: int | None = None          # None: the terrain's episode length (300 / 100)
     experiences: list[str] = field(default_factory=list)
     hyper: dict = field(default_factory=dict)   # overrides of the learner's config dataclass
+    robots: str | None = None             # a robot family (configs/robots/NAME.toml or a path):
+                                          # a new robot each episode; None: the nominal robot
     eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
     checkpoint_every: int = 50            # episodes between checkpoints (not part of the result)
 
@@ -72,6 +79,8 @@ class RunConfig:
         if unknown:
             raise UserError(f"unknown {self.algo} parameter(s) {', '.join(unknown)}: "
                             f"known are {', '.join(sorted(fields))}")
+        if self.robots is not None:
+            common.load_robot_family(self.robots)
         return self
 
     @property
@@ -162,15 +171,18 @@ def _log_rows(path: Path) -> list[dict]:
 
 
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
-    """DIR/log.csv as columns of floats."""
+    """DIR/log.csv as columns of floats (the robot column as text); a column an older log
+    lacks reads as zeros."""
     rows = _log_rows(Path(path))
-    return {k: np.array([float(r[k]) for r in rows]) for k in LOG_FIELDS}
+    out = {k: np.array([float(r.get(k) or 0) for r in rows]) for k in LOG_FIELDS if k not in LOG_TEXT_FIELDS}
+    out.update({k: np.array([r.get(k) or "" for r in rows]) for k in LOG_TEXT_FIELDS})
+    return out
 
 
 def read_eval_log(path: str | Path) -> dict[str, np.ndarray]:
     """DIR/eval.csv as columns of floats (empty columns for a run without one)."""
     rows = _log_rows(Path(path))
-    return {k: np.array([float(r[k]) for r in rows]) for k in EVAL_FIELDS}
+    return {k: np.array([float(r.get(k) or 0) for r in rows]) for k in EVAL_FIELDS}
 
 
 def _rewrite_log(path: Path, rows: list[dict], fields: list[str] = LOG_FIELDS) -> None:
@@ -262,10 +274,31 @@ class BestPolicy:
     crossed: bool = False
     arrays: dict | None = None
 
-    def offer(self, episode: int, r: common.EpisodeResult, learner) -> None:
+    def offer(self, episode: int, r: "common.EpisodeResult | Judgement", learner) -> None:
         if (r.crossed, r.steps, r.distance_m) > (self.crossed, self.steps, self.distance_m):
             self.episode, self.steps, self.distance_m, self.crossed = episode, r.steps, r.distance_m, r.crossed
             self.arrays = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
+
+
+@dataclass
+class Judgement:
+    """A greedy policy judged on several robots: crossed and fallen are counts, steps and
+    distance_m means (BestPolicy compares crossings, then steps, then distance)."""
+    steps: float
+    distance_m: float
+    fallen: int
+    crossed: int
+
+
+def judge_greedy(env, learner, episode: int, cfg: RunConfig, robots: list) -> "common.EpisodeResult | Judgement":
+    """The greedy policy as the firmware would run it: on the env's robot, or averaged over
+    `robots` (a family run's selection robots)."""
+    if not robots:
+        return common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
+    rs = [common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode, robot=r)
+          for r in robots]
+    return Judgement(float(np.mean([r.steps for r in rs])), float(np.mean([r.distance_m for r in rs])),
+                     sum(r.fallen for r in rs), sum(r.crossed for r in rs))
 
 
 @dataclass
@@ -314,7 +347,12 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         _rewrite_log(log_path, [])
         _rewrite_log(eval_path, [], EVAL_FIELDS)
 
-    env = (env_factory or common.make_env)(cfg.terrain, cfg.reward_lambda)
+    if env_factory is not None:
+        env = env_factory(cfg.terrain, cfg.reward_lambda)
+    else:
+        env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
+    family = common.load_robot_family(cfg.robots) if cfg.robots else None
+    judges = family.selection(SELECTION_ROBOTS, cfg.seed) if family else []
     T = learner.config.decay_T
     t0, start = time.perf_counter(), done
     interrupted = False
@@ -329,9 +367,9 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         evals = csv.DictWriter(eval_file, EVAL_FIELDS, lineterminator="\n")
 
         def evaluate(episode: int) -> None:
-            r = common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
+            r = judge_greedy(env, learner, episode, cfg, judges)
             evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
-                            "fallen": int(r.fallen)})
+                            "fallen": int(r.fallen), "crossed": int(r.crossed)})
             eval_file.flush()
             if episode > 0:              # the untrained policy is the curves' baseline only
                 best.offer(episode, r, learner)
@@ -346,7 +384,8 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
             log.writerow({"episode": done + 1, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
                           "fallen": int(r.fallen), "return": f"{r.return_:.4f}",
                           "random_steps": r.random_steps,
-                          "epsilon": f"{common.greedy_probability(done, T):.6f}"})
+                          "epsilon": f"{common.greedy_probability(done, T):.6f}",
+                          "crossed": int(r.crossed), "robot": r.robot_id})
             log_file.flush()
             done += 1
             falls += r.fallen

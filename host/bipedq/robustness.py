@@ -1,0 +1,135 @@
+"""Is a table worth uploading? Judge it on robots it was not trained on, beside the open-loop gait.
+
+- held_out(): the table walks greedily, as the firmware runs it, on N robots of a family drawn
+  from the family's held-out stream (sim2d.family.HELD_OUT_TAG: no training run draws from it);
+- the constant-gait baseline: the best of the 16 paradigm actions held constant with zero bias
+  on the nominal robot (crossing first, then phases walked, then distance), walked on the same
+  robots. A learned table must beat it: without it, a robustness figure says nothing;
+- one_at_a_time(): each of the family's ranges at its low and its high end, on an otherwise
+  nominal robot, for the table and the baseline.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bipedq.evaluate import constant_policy, table_policy, walk
+from bipedq.learners import common
+
+HELD_OUT_SEED = 0
+
+
+@dataclass
+class Walks:
+    """One policy on a list of robots."""
+    name: str
+    max_steps: int
+    steps: list[int] = field(default_factory=list)
+    distance_m: list[float] = field(default_factory=list)
+    crossed: list[bool] = field(default_factory=list)
+
+    @property
+    def count(self) -> int:
+        return len(self.steps)
+
+    @property
+    def full(self) -> int:
+        """Robots that walked the whole episode (or crossed the seesaw)."""
+        return sum(1 for s, c in zip(self.steps, self.crossed) if c or s >= self.max_steps)
+
+    @property
+    def full_share(self) -> float:
+        return self.full / self.count if self.count else 0.0
+
+    def distance_summary(self) -> dict:
+        d = np.asarray(self.distance_m, dtype=float)
+        if not len(d):
+            return {}
+        return {"mean": float(d.mean()), "p10": float(np.percentile(d, 10)),
+                "median": float(np.median(d)), "p90": float(np.percentile(d, 90))}
+
+    def line(self) -> str:
+        s = self.distance_summary()
+        return (f"{self.name:<22} full episode {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
+                f"distance mean {s['mean']:.2f} m (p10 {s['p10']:.2f}, median {s['median']:.2f}, "
+                f"p90 {s['p90']:.2f})")
+
+
+def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, env=None) -> Walks:
+    env = env or common.make_env(terrain)
+    out = Walks(name, max_steps)
+    for robot in robots:
+        r = walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot)
+        out.steps.append(r.steps)
+        out.distance_m.append(r.distance_m)
+        out.crossed.append(r.crossed)
+    return out
+
+
+def best_constant_action(terrain: str, max_steps: int | None = None, env=None) -> tuple[int, "object"]:
+    """(action, its walk) of the best paradigm action held constant on the nominal robot."""
+    env = env or common.make_env(terrain)
+    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    walks = [(a, walk(constant_policy(a), env, terrain, 0, max_steps)) for a in range(common.ACTIONS)]
+    return max(walks, key=lambda aw: (aw[1].crossed, aw[1].steps, aw[1].distance_m, -aw[0]))
+
+
+@dataclass
+class Robustness:
+    terrain: str
+    family: str
+    seed: int
+    constant_action: int
+    table: Walks
+    baseline: Walks
+
+    def lines(self) -> list[str]:
+        return [f"{self.table.count} held-out robots of family {self.family!r} (seed {self.seed}), "
+                f"{self.terrain}, {self.table.max_steps} phases:",
+                "  " + self.table.line(),
+                "  " + self.baseline.line()]
+
+
+def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
+             max_steps: int | None = None, progress=None) -> Robustness:
+    """The table and the constant-gait baseline on `count` held-out robots of `family`."""
+    family = common.load_robot_family(family)
+    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    env = common.make_env(terrain)
+    action, _ = best_constant_action(terrain, max_steps, env)
+    robots = family.held_out(count, seed)
+    if progress is not None:
+        robots = progress(robots)
+    table_walks = Walks("table", max_steps)
+    base_walks = Walks(f"constant action {action}", max_steps)
+    for robot in robots:        # one robot at a time, both policies: a progress bar means robots
+        for policy, out in ((table_policy(table), table_walks), (constant_policy(action), base_walks)):
+            r = walk(policy, env, terrain, 0, max_steps, robot=robot)
+            out.steps.append(r.steps)
+            out.distance_m.append(r.distance_m)
+            out.crossed.append(r.crossed)
+    return Robustness(terrain, family.name, seed, action, table_walks, base_walks)
+
+
+@dataclass
+class OneAtATime:
+    path: str
+    end: str             # low | high
+    value: object
+    table_steps: int
+    baseline_steps: int
+
+
+def one_at_a_time(table, terrain: str, family, max_steps: int | None = None) -> tuple[int, list[OneAtATime]]:
+    """(baseline action, rows): each range of the family at each end on the nominal robot."""
+    family = common.load_robot_family(family)
+    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    env = common.make_env(terrain)
+    action, _ = best_constant_action(terrain, max_steps, env)
+    rows = []
+    for r, end, robot in family.extremes():
+        t = walk(table_policy(table), env, terrain, 0, max_steps, robot=robot)
+        b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
+        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b.steps))
+    return action, rows
