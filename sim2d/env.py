@@ -11,6 +11,7 @@ from bipedq_core import chain
 from bipedq_core import profile as P
 
 from . import terrain as T
+from .gait import GaitTable
 from .model import BipedModel, control_cycle
 from .robot import NOMINAL, RobotParams
 
@@ -61,6 +62,10 @@ class BioloidEnv(gym.Env):
     are bipedq_core.chain.goal_positions(keyframe[phase-1], element_angles_cdeg(action, bias)),
     held for the whole phase.
 
+    ## The gait
+    `gait=` (a sim2d.gait.GaitTable: keyframes, stand pose, phase cycles, action deltas) sets
+    the gait walked; default the robot profile's [gait] and [actions].
+
     ## Observation Space
     Dict: forces_mN (8 ints: right f1..f4, left f1..f4), zmp_dmm (x, y under the support foot,
     0.1 mm), state (0..80 grid cell, 81 fallen), phase (1..7, the phase about to run),
@@ -100,12 +105,14 @@ class BioloidEnv(gym.Env):
     def __init__(self, terrain: str = "flat", slope_deg: float | None = None,
                  reward_lambda: float = 0.3, sensor_noise_mN: float = 0.0,
                  render_mode: str | None = None, robot: RobotParams | None = None,
-                 robots=None):
+                 robots=None, gait: GaitTable | None = None):
         T.slope_for(terrain, slope_deg)  # validates terrain and slope
         if robot is not None and robots is not None:
             raise ValueError("give robot= (one robot) or robots= (a family), not both")
         if robot is not None and not isinstance(robot, RobotParams):
             raise ValueError(f"robot must be a sim2d.RobotParams, got {type(robot).__name__}")
+        if gait is not None and not isinstance(gait, GaitTable):
+            raise ValueError(f"gait must be a sim2d.gait.GaitTable, got {type(gait).__name__}")
         if not 0.0 <= reward_lambda <= 0.5:
             raise ValueError(f"reward_lambda must be within [0, 0.5] (paper Eq. 9), got {reward_lambda}")
         if sensor_noise_mN < 0:
@@ -118,6 +125,7 @@ class BioloidEnv(gym.Env):
         self.sensor_noise_mN = float(sensor_noise_mN)
         self.render_mode = render_mode
         self.robot = robot or NOMINAL
+        self.gait = gait if gait is not None else GaitTable.profile()
         if robots is not None:
             from .family import load_family
             robots = load_family(robots)
@@ -154,12 +162,12 @@ class BioloidEnv(gym.Env):
             robot = robot.replace("sensors.noise_mN", self.sensor_noise_mN)
         self.robot_id = robot_label(robot, self.robots)
         self.model = BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
-                                rng=self.np_random)
-        self.clock = chain.GaitClock()
+                                pose=self.gait.stand_pose, rng=self.np_random)
+        self.clock = chain.GaitClock(self.gait.phase_cycles)
         self._fallen = self._crossed = False
         registers = None
         while self.clock.phase == 0:  # settle in the stand pose
-            registers = control_cycle(self.model, P.GAIT_STAND_POSE)
+            registers = control_cycle(self.model, self.gait.stand_pose)
             self.clock.tick()
         self._perceive(registers)
         return self._obs(), self._info()
@@ -173,7 +181,7 @@ class BioloidEnv(gym.Env):
         phase = self.clock.phase
         goals = self._goals(phase, a, bias)
         registers = None
-        for _ in range(P.GAIT_PHASE_CYCLES[phase - 1]):
+        for _ in range(self.gait.phase_cycles[phase - 1]):
             registers = control_cycle(self.model, goals)
             self.clock.tick()
             if fallen_by_perceive(*registers):
@@ -199,7 +207,9 @@ class BioloidEnv(gym.Env):
         if goals is None:
             if len(self._goal_cache) >= 4096:
                 self._goal_cache.clear()
-            goals = chain.goal_positions(P.GAIT_KEYFRAMES[phase - 1], chain.element_angles_cdeg(a, bias))
+            # chain.element_angles_cdeg with the gait's own action deltas
+            theta = [d + b for d, b in zip(self.gait.action_delta_cdeg[a], bias)]
+            goals = chain.goal_positions(self.gait.keyframes[phase - 1], theta)
             self._goal_cache[key] = goals
         return goals
 

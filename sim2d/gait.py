@@ -13,8 +13,11 @@ sideways over the support foot (hip roll and ankle roll together, the 'hip' elem
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from dataclasses import dataclass
+
+from bipedq_core import profile as P
 
 from . import body as B
 
@@ -28,6 +31,43 @@ class GaitParams:
     start_lean_deg: float = 2.5      # lean of phase 1 (weight onto the right foot)
     double_lean_deg: float | None = None  # lean of the double-support phases 4 and 7
                                           # (toward the next support foot; None = lean_deg)
+
+
+@dataclass(frozen=True)
+class GaitTable:
+    """The gait BioloidEnv walks (its `gait=`): the 7 phase keyframes and the stand pose (18
+    goal counts each), the control cycles of phases 1..7 and the 16 paradigm actions' element
+    deltas (cdeg, 7 each). `GaitTable.profile()` is the robot profile's [gait] and [actions];
+    `keyframes(GaitParams(...))` gives trial frames and stand pose to put in one."""
+    keyframes: tuple[tuple[int, ...], ...]
+    stand_pose: tuple[int, ...]
+    phase_cycles: tuple[int, ...]
+    action_delta_cdeg: tuple[tuple[int, ...], ...]
+
+    def __post_init__(self):
+        ints = lambda row: tuple(int(v) for v in row)  # noqa: E731
+        # frozen, so normalised here once: keyframes() gives lists, the profile tuples
+        object.__setattr__(self, "keyframes", tuple(ints(f) for f in self.keyframes))
+        object.__setattr__(self, "stand_pose", ints(self.stand_pose))
+        object.__setattr__(self, "phase_cycles", ints(self.phase_cycles))
+        object.__setattr__(self, "action_delta_cdeg", tuple(ints(r) for r in self.action_delta_cdeg))
+        n, servos = len(P.GAIT_PHASE_CYCLES), P.ROBOT_SERVO_COUNT
+        if len(self.keyframes) != n or any(len(f) != servos for f in self.keyframes):
+            raise ValueError(f"keyframes needs {n} frames of {servos} counts")
+        if len(self.stand_pose) != servos:
+            raise ValueError(f"stand_pose needs {servos} counts, got {len(self.stand_pose)}")
+        if len(self.phase_cycles) != n or min(self.phase_cycles) < 1:
+            raise ValueError(f"phase_cycles needs {n} positive counts, got {self.phase_cycles}")
+        actions, elements = len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES)
+        if len(self.action_delta_cdeg) != actions or any(len(r) != elements for r in self.action_delta_cdeg):
+            raise ValueError(f"action_delta_cdeg needs {actions} rows of {elements} deltas")
+
+    @classmethod
+    def profile(cls) -> "GaitTable":
+        return cls(P.GAIT_KEYFRAMES, P.GAIT_STAND_POSE, P.GAIT_PHASE_CYCLES, P.ACTIONS_DELTA_CDEG)
+
+    def replace(self, **changes) -> "GaitTable":
+        return dataclasses.replace(self, **changes)
 
 
 def leg_ik(dx_m: float, dz_m: float) -> tuple[float, float, float]:

@@ -9,101 +9,94 @@ whether the Eq. 9 state tells a learner anything (docs/sim2d.md, "Learnability")
 - edge_share: share of phase-end states in the sole's two edge columns of the 9x9 grid
   (an informative state needs the ZMP inside the sole, not on an edge);
 - columns: histogram of the phase-end states' grid columns (-x side = 0).
-`--train daq|caq --episodes N --seed S --reward-lambda L` runs a short training under the same
-overrides and prints the mean phases of its first and last 50 episodes.
-Overrides patch module values for the duration of the measurement only (`overrides()`), so
-nothing here changes the profile; a lever that helps goes into protocol/robot_profile.toml.
+`--state-blind` hides the ZMP state (StateBlind). Nothing is patched: the robot levers become a
+sim2d.RobotParams and the gait levers a sim2d.gait.GaitTable (`trial()`), both passed to
+BioloidEnv, so the profile and the env class stay as they are; a lever that helps goes into
+protocol/robot_profile.toml. Short trainings under the same levers:
+scripts/learnability_train.py (sim2d does not import the learners).
 """
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
 
 from bipedq_core import profile as P
 
-from . import body as B
 from . import gait
-from . import model as M
+from .env import BioloidEnv
+from .robot import NOMINAL, RobotParams
 
 FLAT_PHASES = 300
 
 
 @dataclass(frozen=True)
 class Levers:
-    """Trial values; None keeps what the profile / model has."""
+    """Trial values; None keeps what the profile / the nominal robot has."""
     lean_deg: float | None = None           # sideways lean of every phase (gait.GaitParams)
     step_m: float | None = None             # step length (gait.GaitParams)
     lift_m: float | None = None             # swing foot lift (gait.GaitParams)
     action_scale: float = 1.0               # multiplies every delta_cdeg of [actions]
-    damping: float | None = None            # model.VELOCITY_KEPT_PER_S (1.0 = none)
-    servo_error_left_per_s: float | None = None  # body.SERVO_ERROR_LEFT_PER_S (softness)
-    servo_speed_rad_s: float | None = None  # body.SERVO_MAX_SPEED_RAD_S (moving speed)
+    damping: float | None = None            # RobotParams velocity_kept_per_s (1.0 = none)
+    servo_error_left_per_s: float | None = None  # servos.error_left_per_s (softness)
+    servo_speed_rad_s: float | None = None  # servos.no_load_speed_rad_s (moving speed)
     phase_cycles: tuple[int, ...] | None = None  # [gait] phase_cycles, 7 values
-    sole_edge_rise_m: float | None = None   # model.SOLE_EDGE_RISE_M (rocker sole)
-    toe_heel_rise_m: float | None = None    # model.SOLE_TOE_HEEL_RISE_M
-    ankle_error_left_per_s: float | None = None  # body.ANKLE_SERVO_ERROR_LEFT_PER_S
+    sole_edge_rise_m: float | None = None   # sole.edge_rise_m (rocker sole)
+    toe_heel_rise_m: float | None = None    # sole.toe_heel_rise_m
+    ankle_error_left_per_s: float | None = None  # sole.ankle_error_left_per_s
     state_blind: bool = False               # diagnostic: the env reports state 0 unless fallen,
                                             # so a learner's Q is per phase only
 
 
-# Levers that set one module constant each: Levers field -> (module, constant).
-_MODULE_LEVERS = {
-    "damping": (M, "VELOCITY_KEPT_PER_S"),
-    "servo_error_left_per_s": (B, "SERVO_ERROR_LEFT_PER_S"),
-    "servo_speed_rad_s": (B, "SERVO_MAX_SPEED_RAD_S"),
-    "sole_edge_rise_m": (M, "SOLE_EDGE_RISE_M"),
-    "toe_heel_rise_m": (M, "SOLE_TOE_HEEL_RISE_M"),
-    "ankle_error_left_per_s": (B, "ANKLE_SERVO_ERROR_LEFT_PER_S"),
+# Levers that set one RobotParams field each: Levers field -> RobotParams.replace path.
+_ROBOT_LEVERS = {
+    "damping": "velocity_kept_per_s",
+    "servo_error_left_per_s": "servos.error_left_per_s",
+    "servo_speed_rad_s": "servos.no_load_speed_rad_s",
+    "sole_edge_rise_m": "sole.edge_rise_m",
+    "toe_heel_rise_m": "sole.toe_heel_rise_m",
+    "ankle_error_left_per_s": "sole.ankle_error_left_per_s",
 }
 
 
-def _scaled_actions(scale: float) -> list[tuple[int, ...]]:
-    return [tuple(int(round(v * scale)) for v in row) for row in P.ACTIONS_DELTA_CDEG]
-
-
-@contextlib.contextmanager
-def overrides(levers: Levers):
-    """Apply `levers` to the profile / model module values, restoring them afterwards."""
-    patches = []
+def trial(levers: Levers, base: RobotParams = NOMINAL) -> tuple[RobotParams, gait.GaitTable]:
+    """The robot and the gait that `levers` describe (BioloidEnv's robot= and gait=)."""
+    robot = base
+    for field, path in _ROBOT_LEVERS.items():
+        value = getattr(levers, field)
+        if value is not None:
+            robot = robot.replace(path, value)
+    table = gait.GaitTable.profile()
     gait_fields = (("lean_deg", levers.lean_deg), ("start_lean_deg", levers.lean_deg),
                    ("step_m", levers.step_m), ("lift_m", levers.lift_m))
     gait_changes = {k: v for k, v in gait_fields if v is not None}
     if gait_changes:
         frames, stand = gait.keyframes(gait.GaitParams(**gait_changes))
-        patches += [(P, "GAIT_KEYFRAMES", [tuple(f) for f in frames]),
-                    (P, "GAIT_STAND_POSE", tuple(stand))]
+        table = table.replace(keyframes=frames, stand_pose=stand)
     if levers.action_scale != 1.0:
-        patches.append((P, "ACTIONS_DELTA_CDEG", _scaled_actions(levers.action_scale)))
-    for field, (module, name) in _MODULE_LEVERS.items():
-        value = getattr(levers, field)
-        if value is not None:
-            patches.append((module, name, value))
+        table = table.replace(action_delta_cdeg=[[int(round(v * levers.action_scale)) for v in row]
+                                                 for row in table.action_delta_cdeg])
     if levers.phase_cycles is not None:
-        if len(levers.phase_cycles) != len(P.GAIT_PHASE_CYCLES) or min(levers.phase_cycles) < 1:
-            raise ValueError(f"phase_cycles needs {len(P.GAIT_PHASE_CYCLES)} positive counts, "
-                             f"got {levers.phase_cycles}")
-        patches.append((P, "GAIT_PHASE_CYCLES", list(levers.phase_cycles)))
-    if levers.state_blind:
-        from . import env as E
-        seeing_obs = E.BioloidEnv._obs
+        table = table.replace(phase_cycles=levers.phase_cycles)
+    return robot, table
 
-        def blind_obs(self):
-            obs = seeing_obs(self)
-            obs["state"] = P.STATE_FALLEN_STATE if self._fallen else 0
-            return obs
-        patches.append((E.BioloidEnv, "_obs", blind_obs))
-    saved = [(mod, name, getattr(mod, name)) for mod, name, _ in patches]
-    try:
-        for mod, name, value in patches:
-            setattr(mod, name, value)
-        yield
-    finally:
-        for mod, name, value in saved:
-            setattr(mod, name, value)
+
+class StateBlind(gym.ObservationWrapper):
+    """Diagnostic: the env's observation with state 0 unless fallen, so a learner's Q is per
+    phase only."""
+
+    def observation(self, obs: dict) -> dict:
+        return {**obs, "state": P.STATE_FALLEN_STATE if obs["state"] == P.STATE_FALLEN_STATE else 0}
+
+
+def make_env(levers: Levers = Levers(), terrain: str = "flat", **env_kwargs) -> gym.Env:
+    """BioloidEnv walking the levers' robot and gait (StateBlind around it with state_blind)."""
+    robot, table = trial(levers)
+    env = BioloidEnv(terrain, robot=robot, gait=table, **env_kwargs)
+    return StateBlind(env) if levers.state_blind else env
 
 
 def walk(env, policy, seed: int, max_phases: int = FLAT_PHASES) -> tuple[int, list[int], float]:
@@ -123,19 +116,17 @@ def walk(env, policy, seed: int, max_phases: int = FLAT_PHASES) -> tuple[int, li
 
 def measure(levers: Levers = Levers(), random_episodes: int = 30, constant: bool = True) -> dict:
     """The figures of the module docstring, on flat ground."""
-    from .env import BioloidEnv
-    with overrides(levers):
-        env = BioloidEnv("flat")
-        result: dict = {}
-        if constant:
-            walks = [walk(env, lambda t, r, a=a: a, seed=0) for a in range(len(P.ACTIONS_NAMES))]
-            result["const"] = [n for n, _, _ in walks]
-            result["const_distance_m"] = [round(d, 2) for _, _, d in walks]
-        lengths, columns = [], []
-        for seed in range(random_episodes):
-            n, cols, _ = walk(env, lambda t, r: int(r.integers(len(P.ACTIONS_NAMES))), seed)
-            lengths.append(n)
-            columns += cols
+    env = make_env(levers)
+    result: dict = {}
+    if constant:
+        walks = [walk(env, lambda t, r, a=a: a, seed=0) for a in range(len(P.ACTIONS_NAMES))]
+        result["const"] = [n for n, _, _ in walks]
+        result["const_distance_m"] = [round(d, 2) for _, _, d in walks]
+    lengths, columns = [], []
+    for seed in range(random_episodes):
+        n, cols, _ = walk(env, lambda t, r: int(r.integers(len(P.ACTIONS_NAMES))), seed)
+        lengths.append(n)
+        columns += cols
     cols = np.asarray(columns, dtype=int)
     edge = (cols == 0) | (cols == P.STATE_GRID_COLS - 1)
     result.update(random_mean=float(np.mean(lengths)) if lengths else None,
@@ -145,26 +136,8 @@ def measure(levers: Levers = Levers(), random_episodes: int = 30, constant: bool
     return result
 
 
-def train_figures(levers: Levers, algo: str, episodes: int, seed: int,
-                  reward_lambda: float) -> dict:
-    """A short bipedq training under `levers` (T scaled as `bipedq report` does: 300 per 2500
-    episodes): mean phases walked over its first and last 50 episodes."""
-    import tempfile
-    from pathlib import Path
-
-    from bipedq.learners.trainer import RunConfig, read_log, train
-    with overrides(levers), tempfile.TemporaryDirectory() as tmp:
-        cfg = RunConfig(algo=algo, terrain="flat", episodes=episodes, seed=seed,
-                        reward_lambda=reward_lambda, hyper={"decay_T": 300.0 * episodes / 2500})
-        train(cfg, Path(tmp), progress=False)
-        steps = read_log(Path(tmp) / "log.csv")["steps"]
-    first, last = float(steps[:50].mean()), float(steps[-50:].mean())
-    return {"algo": algo, "seed": seed, "first50": first, "last50": last,
-            "ratio": round(last / first, 2)}
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_lever_arguments(ap: argparse.ArgumentParser) -> None:
+    """The levers' flags (scripts/learnability_train.py has the same)."""
     ap.add_argument("--lean-deg", type=float)
     ap.add_argument("--step-m", type=float)
     ap.add_argument("--lift-m", type=float)
@@ -176,22 +149,27 @@ def main(argv=None) -> int:
     ap.add_argument("--sole-edge-rise-m", type=float, help="rocker sole: edge rise (m), 0 = flat")
     ap.add_argument("--toe-heel-rise-m", type=float, help="rocker sole, sagittal plane")
     ap.add_argument("--ankle-error-left-per-s", type=float, help="ankle servos' softness")
-    ap.add_argument("--random-episodes", type=int, default=30)
     ap.add_argument("--state-blind", action="store_true", help="diagnostic: hide the ZMP state")
-    ap.add_argument("--train", choices=("daq", "caq"), help="run a short training instead")
-    ap.add_argument("--episodes", type=int, default=300)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--reward-lambda", type=float, default=0.1)
-    args = ap.parse_args(argv)
+
+
+def levers_of(args: argparse.Namespace) -> Levers:
     cycles = tuple(int(c) for c in args.phase_cycles.split(",")) if args.phase_cycles else None
-    levers = Levers(args.lean_deg, args.step_m, args.lift_m, args.action_scale, args.damping,
-                    args.servo_error_left_per_s, args.servo_speed_rad_s, cycles, args.sole_edge_rise_m,
-                    args.toe_heel_rise_m, args.ankle_error_left_per_s, args.state_blind)
+    return Levers(args.lean_deg, args.step_m, args.lift_m, args.action_scale, args.damping,
+                  args.servo_error_left_per_s, args.servo_speed_rad_s, cycles, args.sole_edge_rise_m,
+                  args.toe_heel_rise_m, args.ankle_error_left_per_s, args.state_blind)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_lever_arguments(ap)
+    ap.add_argument("--random-episodes", type=int, default=30)
+    ap.add_argument("--train", choices=("daq", "caq"),
+                    help="moved: scripts/learnability_train.py --train daq|caq")
+    args = ap.parse_args(argv)
     if args.train:
-        figures = train_figures(levers, args.train, args.episodes, args.seed, args.reward_lambda)
-        print(json.dumps(figures))
-    else:
-        print(json.dumps(measure(levers, args.random_episodes)))
+        ap.error("--train moved to scripts/learnability_train.py (sim2d does not import the "
+                 f"learners): .venv/bin/python scripts/learnability_train.py --train {args.train} ...")
+    print(json.dumps(measure(levers_of(args), args.random_episodes)))
     return 0
 
 

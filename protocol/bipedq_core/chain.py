@@ -116,11 +116,13 @@ class GaitClock:
     """Phase sequencing of Fig. 2: settle in the stand pose, phase 1 once, then 2..7 looping.
 
     phase == 0 while settling. tick() is called once per control cycle, after the cycle's
-    goal positions were sent, exactly where the firmware advances its gait."""
+    goal positions were sent, exactly where the firmware advances its gait. phase_cycles: the
+    control cycles of phases 1..7 (default the profile's [gait] phase_cycles)."""
 
-    def __init__(self) -> None:
+    def __init__(self, phase_cycles: Sequence[int] | None = None) -> None:
         self.phase = 0
         self.cycle_in_phase = 0
+        self.phase_cycles = tuple(P.GAIT_PHASE_CYCLES if phase_cycles is None else phase_cycles)
 
     @property
     def phase_start(self) -> bool:
@@ -128,7 +130,7 @@ class GaitClock:
 
     def tick(self) -> None:
         self.cycle_in_phase += 1
-        length = P.GAIT_SETTLE_CYCLES if self.phase == 0 else P.GAIT_PHASE_CYCLES[self.phase - 1]
+        length = P.GAIT_SETTLE_CYCLES if self.phase == 0 else self.phase_cycles[self.phase - 1]
         if self.cycle_in_phase >= length:
             self.cycle_in_phase = 0
             self.phase = 2 if self.phase == 7 else self.phase + 1

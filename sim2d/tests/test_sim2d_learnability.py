@@ -1,40 +1,43 @@
-"""sim2d.learnability: the gait's learnability figures; trial levers leave nothing behind."""
+"""sim2d.learnability: the gait's learnability figures; trial levers are passed to the env as a
+RobotParams and a GaitTable, so nothing is patched and sim2d needs no learner."""
 from __future__ import annotations
+
+import subprocess
+import sys
 
 import pytest
 
 from bipedq_core import profile as P
-from sim2d import body as B
 from sim2d import env as E
 from sim2d import learnability as LB
-from sim2d import model as M
+from sim2d.gait import GaitTable
+from sim2d.robot import NOMINAL
+
+_OWN_OBS = E.BioloidEnv.__dict__["_obs"]
 
 
-def _values():
-    return (P.GAIT_KEYFRAMES, P.GAIT_STAND_POSE, P.ACTIONS_DELTA_CDEG, P.GAIT_PHASE_CYCLES,
-            M.VELOCITY_KEPT_PER_S, B.SERVO_ERROR_LEFT_PER_S, B.SERVO_MAX_SPEED_RAD_S,
-            E.BioloidEnv._obs)
-
-
-def test_trial_levers_apply_inside_and_are_restored_after_even_on_error():
-    before = _values()
-    levers = LB.Levers(lean_deg=6.0, step_m=0.05, action_scale=2.0, damping=0.5,
-                       servo_error_left_per_s=0.2, servo_speed_rad_s=3.0,
-                       phase_cycles=(20, 10, 10, 10, 10, 10, 10), state_blind=True)
-    with pytest.raises(RuntimeError, match="inside"):
-        with LB.overrides(levers):
-            assert P.ACTIONS_DELTA_CDEG[0][0] == 2 * before[2][0][0]
-            assert P.GAIT_KEYFRAMES != before[0] and M.VELOCITY_KEPT_PER_S == 0.5
-            assert B.SERVO_ERROR_LEFT_PER_S == 0.2 and P.GAIT_PHASE_CYCLES[0] == 20
-            raise RuntimeError("inside")
-    assert _values() == before
+def test_levers_become_a_robot_and_a_gait_and_change_the_figures():
+    before = (P.GAIT_KEYFRAMES, P.GAIT_STAND_POSE, P.ACTIONS_DELTA_CDEG, P.GAIT_PHASE_CYCLES)
+    levers = LB.Levers(lean_deg=6.0, action_scale=2.0, damping=1.0, servo_speed_rad_s=3.0,
+                       phase_cycles=(20, 12, 10, 10, 10, 10, 10), toe_heel_rise_m=0.0)
+    robot, table = LB.trial(levers)
+    assert robot == NOMINAL.replace("velocity_kept_per_s", 1.0).replace(
+        "servos.no_load_speed_rad_s", 3.0).replace("sole.toe_heel_rise_m", 0.0)
+    assert table.action_delta_cdeg[0][0] == 2 * P.ACTIONS_DELTA_CDEG[0][0]
+    assert table.keyframes != tuple(P.GAIT_KEYFRAMES) and table.phase_cycles[1] == 12
+    assert LB.trial(LB.Levers()) == (NOMINAL, GaitTable.profile())
+    undamped = LB.measure(LB.Levers(damping=1.0), random_episodes=0)["const"]
+    assert undamped != LB.measure(random_episodes=0)["const"]
+    after = (P.GAIT_KEYFRAMES, P.GAIT_STAND_POSE, P.ACTIONS_DELTA_CDEG, P.GAIT_PHASE_CYCLES)
+    assert after == before and E.BioloidEnv.__dict__["_obs"] is _OWN_OBS
 
 
 def test_a_blind_env_reports_one_state_until_it_falls():
-    with LB.overrides(LB.Levers(state_blind=True)):
-        env = E.BioloidEnv("flat")
-        n, columns, _ = LB.walk(env, lambda t, rng: 1, seed=0, max_phases=60)   # E_long falls
+    env = LB.make_env(LB.Levers(state_blind=True))
+    assert isinstance(env, LB.StateBlind) and isinstance(env.unwrapped, E.BioloidEnv)
+    n, columns, _ = LB.walk(env, lambda t, rng: 1, seed=0, max_phases=60)   # E_long falls
     assert n < 60 and set(columns) == {0}
+    assert E.BioloidEnv.__dict__["_obs"] is _OWN_OBS
 
 
 def test_the_figures_describe_the_profile_gait():
@@ -53,5 +56,12 @@ def test_without_actions_every_constant_action_walks_alike():
 
 def test_bad_phase_cycles_are_refused_clearly():
     with pytest.raises(ValueError, match="phase_cycles needs 7"):
-        with LB.overrides(LB.Levers(phase_cycles=(10, 10))):
-            pass
+        LB.trial(LB.Levers(phase_cycles=(10, 10)))
+    with pytest.raises(ValueError, match="gait must be a sim2d.gait.GaitTable"):
+        E.BioloidEnv("flat", gait=P.GAIT_KEYFRAMES)
+
+
+def test_sim2d_learnability_does_not_import_the_learners():
+    code = ("import sim2d.learnability, sys; "
+            "assert not any(m == 'bipedq' or m.startswith('bipedq.') for m in sys.modules)")
+    subprocess.run([sys.executable, "-c", code], check=True)
