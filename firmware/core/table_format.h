@@ -1,5 +1,7 @@
 /* The policy table file (docs/architecture.md "The table file"), as the firmware reads it in
- * place from flash. Little-endian; written by host/bipedq/tablefile.py. */
+ * place from flash. Little-endian; written by host/bipedq/tablefile.py. The layout (header
+ * offsets, sections, sizes from the robot profile) is protocol/table_format.toml, generated
+ * into gen/bq_table_layout.h; this file holds what the firmware does with it. */
 #ifndef BQ_TABLE_FORMAT_H
 #define BQ_TABLE_FORMAT_H
 
@@ -8,24 +10,18 @@
 
 #include "gen/bq_messages.h"
 #include "gen/bq_profile.h"
+#include "gen/bq_table_layout.h"
 
-#define BQ_TABLE_MAGIC 0x54515142u /* "BQQT" */
-#define BQ_TABLE_FORMAT_VERSION 1u
-#define BQ_TABLE_HEADER_BYTES 32u
-#define BQ_TABLE_ID_POLICY 1u
-#define BQ_TABLE_PHASES 7u
-#define BQ_TABLE_ACTIONS 16u
-#define BQ_TABLE_ELEMENTS 7u
-#define BQ_TABLE_FLAG_KTL 0x01u
-#define BQ_TABLE_MAX_EXPERIENCES 3u /* flat, uphill, downhill */
+#define BQ_TABLE_MAX_EXPERIENCES 3u /* flat, uphill, downhill: the most a KTL table the firmware takes holds */
 
-/* Per experience: Q[phase][state][action] i16, Bm[phase][action][element] i16, Bv (same, u16). */
-#define BQ_TABLE_Q_BYTES (BQ_TABLE_PHASES * BQ_STATE_STATE_COUNT * BQ_TABLE_ACTIONS * 2u)
-#define BQ_TABLE_BIAS_BYTES (BQ_TABLE_PHASES * BQ_TABLE_ACTIONS * BQ_TABLE_ELEMENTS * 2u)
-#define BQ_TABLE_EXPERIENCE_BYTES (BQ_TABLE_Q_BYTES + 2u * BQ_TABLE_BIAS_BYTES)
-#define BQ_TABLE_BYTES(experiences, stages) \
-    (BQ_TABLE_HEADER_BYTES + BQ_TABLE_EXPERIENCE_BYTES * (uint32_t)(experiences) + \
-     2u * (uint32_t)(stages) * (uint32_t)(experiences))
+/* policy.c reads Q, Bm and KTL_Q entries as little-endian i16 (bq_le16, 2 bytes a step), and
+ * finds an experience's Q at its start and its Bm right after Q. */
+_Static_assert(BQ_TABLE_Q_ENTRY_BYTES == 2u && BQ_TABLE_BIAS_MEAN_ENTRY_BYTES == 2u &&
+                   BQ_TABLE_KTL_Q_ENTRY_BYTES == 2u,
+               "policy.c reads table entries as i16");
+_Static_assert(BQ_TABLE_Q_OFFSET == 0u && BQ_TABLE_BIAS_MEAN_OFFSET == BQ_TABLE_Q_BYTES,
+               "policy.c finds Q at an experience's start and Bm right after it");
+_Static_assert(BQ_TABLE_STATES == BQ_STATE_STATE_COUNT, "policy.c indexes Q rows by the profile's states");
 
 /* The header fields the firmware uses. */
 typedef struct {
@@ -34,6 +30,12 @@ typedef struct {
     uint8_t experiences;
     uint8_t ktl_stages;
 } bq_table_header_t;
+
+_Static_assert(sizeof(((bq_table_header_t *)0)->generation) == BQ_TABLE_HDR_GENERATION_SIZE &&
+                   sizeof(((bq_table_header_t *)0)->crc32) == BQ_TABLE_HDR_CRC32_SIZE &&
+                   sizeof(((bq_table_header_t *)0)->experiences) == BQ_TABLE_HDR_EXPERIENCES_SIZE &&
+                   sizeof(((bq_table_header_t *)0)->ktl_stages) == BQ_TABLE_HDR_KTL_STAGES_SIZE,
+               "bq_table_header_t holds each field at its size in the file");
 
 /* Checks a raw 32-byte header: magic, format, header size, schema and profile hashes,
  * dimensions (phases, states, actions, elements, E, S, flags) and that length matches them.

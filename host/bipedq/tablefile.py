@@ -1,10 +1,11 @@
 """The policy table file (DIR/table.bin): what `bipedq train` writes and the firmware runs.
 
-Layout (little-endian; docs/architecture.md "The table file"): a 32-byte header with magic,
-format version, schema and profile hashes, generation and the CRC-32/ISO-HDLC of the body; then
-per experience e: Q[phase][state][action] i16 (round(Q * 2^F)), Bm[phase][action][element] i16
-(cdeg), Bv[phase][action][element] u16 (variance * 100); then, for a KTL table,
-KTL_Q[stage][experience] i16 with the same F. The firmware argmaxes the i16 rows in place.
+Layout (little-endian; protocol/table_format.toml, generated into bipedq_core.table_layout and
+the firmware's gen/bq_table_layout.h): a 32-byte header with magic, format version, schema and
+profile hashes, generation and the CRC-32/ISO-HDLC of the body; then per experience e:
+Q[phase][state][action] i16 (round(Q * 2^F)), Bm[phase][action][element] i16 (cdeg),
+Bv[phase][action][element] u16 (variance * 100); then, for a KTL table, KTL_Q[stage][experience]
+i16 with the same F. The firmware argmaxes the i16 rows in place.
 
 The exporter is policy-preserving: it picks the largest F that fits every Q in i16, and refuses
 (QuantisationError, naming experience, phase and state) when rounding would change any greedy
@@ -13,7 +14,6 @@ action. decode_table validates every header field with a specific TableError.
 from __future__ import annotations
 
 import os
-import struct
 import tempfile
 import zlib
 from dataclasses import dataclass
@@ -25,20 +25,12 @@ from bipedq_core import chain
 from bipedq.errors import UserError
 from bipedq_core import messages as M
 from bipedq_core import profile as P
+from bipedq_core import table_layout as L
 
-MAGIC = 0x54515142  # "BQQT" little-endian
-FORMAT_VERSION = 1
-HEADER_BYTES = 32
-HEADER = struct.Struct("<IHHIIIIBBBBBBBB")
-PHASES = len(P.GAIT_PHASE_CYCLES)
-STATES = P.STATE_STATE_COUNT
-ACTIONS = len(P.ACTIONS_DELTA_CDEG)
-ELEMENTS = len(P.ELEMENTS_NAMES)
-KTL_STAGES = P.SEESAW_STAGE_COUNT
-FLAG_KTL = 0x01
+MAGIC, FORMAT_VERSION, HEADER_BYTES, FLAG_KTL = L.MAGIC, L.FORMAT_VERSION, L.HEADER_BYTES, L.FLAG_KTL
+PHASES, STATES, ACTIONS, ELEMENTS, KTL_STAGES = L.PHASES, L.STATES, L.ACTIONS, L.ELEMENTS, L.KTL_STAGES
 MAX_FRAC_BITS = 30  # beyond this, round(Q * 2^F) of any representable Q is pointless
 I16_MIN, I16_MAX, U16_MAX = -32768, 32767, 65535
-assert HEADER.size == HEADER_BYTES
 
 
 class TableError(UserError):
@@ -66,8 +58,7 @@ class PolicyTable:
 
 def table_length(experiences: int, ktl_stages: int) -> int:
     """32 + 21504 * E + 2 * S * E (docs/architecture.md)."""
-    per_experience = PHASES * STATES * ACTIONS * 2 + 2 * PHASES * ACTIONS * ELEMENTS * 2
-    return HEADER_BYTES + per_experience * experiences + 2 * ktl_stages * experiences
+    return L.table_bytes(experiences, ktl_stages)
 
 
 # ---- encoding ------------------------------------------------------------------------------
@@ -123,11 +114,11 @@ def _check_policy_preserved(q: np.ndarray, q_int: np.ndarray, f: int) -> None:
             f"({len(bad)} states in all); the Q values of that state are too close to tell apart in i16")
 
 
-def _quantise_i16(values: np.ndarray, name: str) -> np.ndarray:
+def _quantise_i16(values: np.ndarray, name: str, dtype: str) -> np.ndarray:
     out = round_half_away(np.asarray(values, dtype=np.float64))
     if out.size and (out.min() < I16_MIN or out.max() > I16_MAX):
         raise QuantisationError(f"{name} exceeds i16 ({out.min():g}..{out.max():g})")
-    return out.astype("<i2")
+    return out.astype(dtype)
 
 
 def encode_table(t: PolicyTable) -> bytes:
@@ -136,31 +127,32 @@ def encode_table(t: PolicyTable) -> bytes:
     q = np.asarray(t.q, dtype=np.float64)
     ktl = None if t.ktl_q is None else np.asarray(t.ktl_q, dtype=np.float64)
     f = fraction_bits(q if ktl is None else np.concatenate([q.ravel(), ktl.ravel()]))
-    q_int = round_half_away(q * 2.0 ** f).astype("<i2")
+    q_int = round_half_away(q * 2.0 ** f).astype(L.Q.dtype)
     _check_policy_preserved(q, q_int, f)
-    bias_mean = _quantise_i16(t.bias_mean_cdeg, "bias_mean_cdeg")
+    bias_mean = _quantise_i16(t.bias_mean_cdeg, "bias_mean_cdeg", L.BIAS_MEAN.dtype)
     var = np.asarray(t.bias_var, dtype=np.float64)
     if var.size and var.min() < 0:
         raise QuantisationError(f"bias_var holds a negative variance ({var.min():g})")
     # Bv is informational (the firmware runs Bm, Eq. 4 with B = Bm): saturate, do not refuse.
-    bias_var = np.minimum(round_half_away(var * 100.0), U16_MAX).astype("<u2")
+    bias_var = np.minimum(round_half_away(var * 100.0), U16_MAX).astype(L.BIAS_VAR.dtype)
 
+    sections = {L.Q.name: q_int, L.BIAS_MEAN.name: bias_mean, L.BIAS_VAR.name: bias_var}
     body = bytearray()
     for k in range(e):
-        body += q_int[k].tobytes() + bias_mean[k].tobytes() + bias_var[k].tobytes()
+        for section in L.EXPERIENCE_SECTIONS:
+            body += sections[section.name][k].tobytes()
     stages = 0
     if ktl is not None:
         stages = KTL_STAGES
-        ktl_int = round_half_away(ktl * 2.0 ** f).astype("<i2")
+        ktl_int = round_half_away(ktl * 2.0 ** f).astype(L.ktl_q_section(stages, e).dtype)
         want, got = _first_argmax(ktl), _first_argmax(ktl_int)
         for stage in range(stages):
             if want[stage] != got[stage]:
                 raise QuantisationError(f"quantising KTL_Q with {f} fraction bits changes the experience "
                                         f"chosen at seesaw stage {stage}: {want[stage]} -> {got[stage]}")
         body += ktl_int.tobytes()
-    header = HEADER.pack(MAGIC, FORMAT_VERSION, HEADER_BYTES, M.SCHEMA_HASH, P.PROFILE_HASH, int(t.generation),
-                         zlib.crc32(body), e, PHASES, STATES, ACTIONS, ELEMENTS, f, stages,
-                         FLAG_KTL if stages else 0)
+    header = L.pack_header(generation=int(t.generation), crc32=zlib.crc32(body), experiences=e, q_frac_bits=f,
+                           ktl_stages=stages, flags=FLAG_KTL if stages else 0)
     data = header + bytes(body)
     assert len(data) == table_length(e, stages)
     return data
@@ -221,18 +213,19 @@ def decode_table(data: bytes) -> QuantisedTable:
     """Parse and validate a table file; TableError names the first thing wrong."""
     data = bytes(data)
     _expect(len(data) >= HEADER_BYTES, f"table is {len(data)} bytes, shorter than its {HEADER_BYTES}-byte header")
-    (magic, version, header_bytes, schema_hash, profile_hash, generation, crc, e, phases, states, actions,
-     elements, f, stages, flags) = HEADER.unpack_from(data)
-    _expect(magic == MAGIC, f"not a bipedq table: magic 0x{magic:08X}, expected 0x{MAGIC:08X} ('BQQT')")
-    _expect(version == FORMAT_VERSION, f"table format version {version}, this build reads {FORMAT_VERSION}")
-    _expect(header_bytes == HEADER_BYTES, f"table header of {header_bytes} bytes, expected {HEADER_BYTES}")
-    _expect(schema_hash == M.SCHEMA_HASH, f"table built for schema 0x{schema_hash:08X}, "
-                                          f"this build is schema 0x{M.SCHEMA_HASH:08X}: retrain or re-export")
-    _expect(profile_hash == P.PROFILE_HASH, f"table built for robot profile 0x{profile_hash:08X}, "
-                                            f"this build is profile 0x{P.PROFILE_HASH:08X}: retrain")
-    _expect(generation > 0, "table generation is 0; generations start at 1")
-    _expect((phases, states, actions, elements) == (PHASES, STATES, ACTIONS, ELEMENTS),
-            f"table dimensions phases={phases} states={states} actions={actions} elements={elements}, "
+    h = L.unpack_header(data)
+    e, stages, flags, f = h.experiences, h.ktl_stages, h.flags, h.q_frac_bits
+    _expect(h.magic == MAGIC, f"not a bipedq table: magic 0x{h.magic:08X}, expected 0x{MAGIC:08X} ('BQQT')")
+    _expect(h.format_version == FORMAT_VERSION,
+            f"table format version {h.format_version}, this build reads {FORMAT_VERSION}")
+    _expect(h.header_bytes == HEADER_BYTES, f"table header of {h.header_bytes} bytes, expected {HEADER_BYTES}")
+    _expect(h.schema_hash == M.SCHEMA_HASH, f"table built for schema 0x{h.schema_hash:08X}, "
+                                            f"this build is schema 0x{M.SCHEMA_HASH:08X}: retrain or re-export")
+    _expect(h.profile_hash == P.PROFILE_HASH, f"table built for robot profile 0x{h.profile_hash:08X}, "
+                                              f"this build is profile 0x{P.PROFILE_HASH:08X}: retrain")
+    _expect(h.generation > 0, "table generation is 0; generations start at 1")
+    _expect((h.phases, h.states, h.actions, h.elements) == (PHASES, STATES, ACTIONS, ELEMENTS),
+            f"table dimensions phases={h.phases} states={h.states} actions={h.actions} elements={h.elements}, "
             f"expected {PHASES}, {STATES}, {ACTIONS}, {ELEMENTS}")
     _expect(e >= 1, "table holds 0 experiences")
     _expect(stages in (0, KTL_STAGES), f"table has {stages} KTL stages, expected 0 or {KTL_STAGES}")
@@ -242,25 +235,21 @@ def decode_table(data: bytes) -> QuantisedTable:
     want_len = table_length(e, stages)
     _expect(len(data) == want_len, f"table is {len(data)} bytes, its header describes {want_len}")
     body_crc = zlib.crc32(data[HEADER_BYTES:])
-    _expect(body_crc == crc, f"table body CRC-32 0x{body_crc:08X} does not match its header's 0x{crc:08X}: "
-                             f"the file is corrupt")
+    _expect(body_crc == h.crc32, f"table body CRC-32 0x{body_crc:08X} does not match its header's 0x{h.crc32:08X}: "
+                                 f"the file is corrupt")
 
-    q_n, b_n = PHASES * STATES * ACTIONS, PHASES * ACTIONS * ELEMENTS
-    q_int = np.empty((e, PHASES, STATES, ACTIONS), dtype=np.int16)
-    bm = np.empty((e, PHASES, ACTIONS, ELEMENTS), dtype=np.int16)
-    bv = np.empty((e, PHASES, ACTIONS, ELEMENTS), dtype=np.uint16)
+    sections = {s.name: np.empty((e, *s.shape), dtype=s.dtype) for s in L.EXPERIENCE_SECTIONS}
     at = HEADER_BYTES
     for k in range(e):
-        q_int[k] = np.frombuffer(data, "<i2", q_n, at).reshape(q_int.shape[1:])
-        at += 2 * q_n
-        bm[k] = np.frombuffer(data, "<i2", b_n, at).reshape(bm.shape[1:])
-        at += 2 * b_n
-        bv[k] = np.frombuffer(data, "<u2", b_n, at).reshape(bv.shape[1:])
-        at += 2 * b_n
-    ktl = np.frombuffer(data, "<i2", stages * e, at).reshape(stages, e).astype(np.int16) if stages else None
-    return QuantisedTable(version=version, schema_hash=schema_hash, profile_hash=profile_hash, generation=generation,
-                          crc32=crc, experiences=e, q_frac_bits=f, ktl_stages=stages, flags=flags, q_int=q_int,
-                          bias_mean_cdeg=bm, bias_var=bv / 100.0, ktl_q_int=ktl, data=data)
+        for s in L.EXPERIENCE_SECTIONS:
+            sections[s.name][k] = np.frombuffer(data, s.dtype, s.count, at).reshape(s.shape)
+            at += s.nbytes
+    ktl_q = L.ktl_q_section(stages, e)
+    ktl = np.frombuffer(data, ktl_q.dtype, ktl_q.count, at).reshape(ktl_q.shape).astype(np.int16) if stages else None
+    return QuantisedTable(version=h.format_version, schema_hash=h.schema_hash, profile_hash=h.profile_hash,
+                          generation=h.generation, crc32=h.crc32, experiences=e, q_frac_bits=f, ktl_stages=stages,
+                          flags=flags, q_int=sections[L.Q.name], bias_mean_cdeg=sections[L.BIAS_MEAN.name],
+                          bias_var=sections[L.BIAS_VAR.name] / 100.0, ktl_q_int=ktl, data=data)
 
 
 # ---- files ---------------------------------------------------------------------------------
@@ -307,13 +296,11 @@ def random_table_bytes(generation: int, seed: int | None = None) -> bytes:
     """A valid single-experience table with random Q and biases (the size of a real DAQ/CAQ
     table), for link tests and upload benchmarks. Seeded by `seed`, else by the generation."""
     rng = np.random.default_rng(generation if seed is None else seed)
-    phases, states, actions, elements = (len(P.GAIT_PHASE_CYCLES), P.STATE_STATE_COUNT,
-                                         len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES))
     for _ in range(5):
         table = PolicyTable(
-            q=rng.uniform(-10, 10, (1, phases, states, actions)),
-            bias_mean_cdeg=rng.uniform(-200, 200, (1, phases, actions, elements)),
-            bias_var=rng.uniform(0, 50, (1, phases, actions, elements)),
+            q=rng.uniform(-10, 10, (1, *L.Q.shape)),
+            bias_mean_cdeg=rng.uniform(-200, 200, (1, *L.BIAS_MEAN.shape)),
+            bias_var=rng.uniform(0, 50, (1, *L.BIAS_VAR.shape)),
             ktl_q=None, generation=generation)
         try:
             return encode_table(table)

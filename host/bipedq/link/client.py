@@ -13,21 +13,19 @@ from __future__ import annotations
 
 import collections
 import secrets
-import struct
 import time
 from typing import TYPE_CHECKING, Callable, Iterator
 
 from bipedq.errors import UserError
 from bipedq_core import messages as M
+from bipedq_core import table_layout as L
 from bipedq.link.framing import Framer, Received, encode_frame
 from bipedq.link.pacing import RtoEstimator
 
 if TYPE_CHECKING:
     from bipedq.link.transfer import TransferStats
 
-POLICY_TABLE_ID = 1
-TABLE_HEADER_BYTES = 32
-TABLE_MAGIC = 0x54515142  # "BQQT", as bipedq.tablefile
+POLICY_TABLE_ID = L.ID_POLICY
 BUSY_RETRY_S = 0.02  # the firmware answers BUSY until its control cycle switched tables
 TELEMETRY_BACKLOG = 4096  # frames kept when nobody reads them (~40 s at 100 Hz)
 
@@ -293,7 +291,7 @@ def _no_delay(port) -> None:
 
 
 def table_generation(table: bytes) -> int:
-    """The generation field of a table file's header (docs/architecture.md)."""
-    if len(table) < TABLE_HEADER_BYTES or struct.unpack_from("<I", table, 0)[0] != TABLE_MAGIC:
+    """The generation field of a table file's header (protocol/table_format.toml)."""
+    if len(table) < L.HEADER_BYTES or L.unpack_header(table).magic != L.MAGIC:
         raise LinkError("not a bipedq table file (no 'BQQT' header); pass generation= to upload raw bytes")
-    return struct.unpack_from("<I", table, 16)[0]
+    return L.unpack_header(table).generation
