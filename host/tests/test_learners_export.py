@@ -21,18 +21,18 @@ def _run(out, algo="caq", terrain="flat", episodes=40, **kw):
 
 
 @pytest.mark.parametrize("algo", ["daq", "caq"])
-def test_export_round_trip_keeps_greedy_actions_and_bias(tmp_path, algo):
+def test_export_writes_the_runs_best_policy_with_its_greedy_actions(tmp_path, algo):
+    # The file's own round trip (quantisation, rounding of Bm and Bv) is test_protocol_tablefile's;
+    # here: the table holds the run's best policy, its near-ties separated so no greedy action flips.
     table, learned = _run(tmp_path / algo, algo=algo)
     q = learned["q"]
     assert table.experiences == 1 and not table.is_ktl and table.generation == 7
     got = np.array([[table.greedy_action(0, p, s) for s in range(82)] for p in range(1, 8)])
     assert np.array_equal(got, q.argmax(axis=-1))
-    assert np.abs(table.q[0] - q).max() < 0.05
+    assert np.abs(table.q[0] - q).max() < 0.05  # separating the near-ties moved no Q far
     if algo == "caq":
-        want = np.sign(learned["bias_mean_cdeg"]) * np.floor(np.abs(learned["bias_mean_cdeg"]) + 0.5)
-        assert np.array_equal(table.bias_mean_cdeg[0], want)
-        assert np.abs(table.bias_var[0] - learned["bias_var_deg2"]).max() <= 0.005
         assert np.any(table.bias_mean_cdeg[0] != 0)
+        assert np.abs(table.bias_mean_cdeg[0] - learned["bias_mean_cdeg"]).max() <= 0.5  # the learner's Bm
 
 
 def test_evaluate_follows_the_quantised_table(tmp_path):
