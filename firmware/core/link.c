@@ -2,12 +2,12 @@
 
 #include <string.h>
 
-#include "robot.h"
-
-void bq_link_init(bq_link_t *link)
+void bq_link_init(bq_link_t *link, bq_link_on_frame_t on_frame, void *ctx)
 {
     memset(link, 0, sizeof *link);
     bq_parser_init(&link->parser);
+    link->on_frame = on_frame;
+    link->on_frame_ctx = ctx;
 }
 
 void bq_link_send(bq_link_t *link, const bq_hal_t *hal, uint8_t seq, uint8_t msg_id, const uint8_t *payload,
@@ -19,12 +19,20 @@ void bq_link_send(bq_link_t *link, const bq_hal_t *hal, uint8_t seq, uint8_t msg
     }
 }
 
-void bq_link_send_error(bq_link_t *link, const bq_hal_t *hal, uint8_t code, uint8_t about_id, uint32_t detail)
+void bq_link_reply_error(bq_link_t *link, const bq_hal_t *hal, uint8_t seq, uint8_t code, uint8_t about_id,
+                         uint32_t detail)
 {
     const bq_msg_error_t msg = {.code = code, .about_id = about_id, .detail = detail};
     uint8_t payload[BQ_ERROR_MAX_SIZE];
-    bq_link_send(link, hal, link->tx_seq++, BQ_MSG_ERROR, payload, bq_pack_error(&msg, payload));
+    bq_link_send(link, hal, seq, BQ_MSG_ERROR, payload, bq_pack_error(&msg, payload));
 }
+
+void bq_link_send_error(bq_link_t *link, const bq_hal_t *hal, uint8_t code, uint8_t about_id, uint32_t detail)
+{
+    bq_link_reply_error(link, hal, link->tx_seq++, code, about_id, detail);
+}
+
+uint32_t bq_link_rx_frames(const bq_link_t *link) { return link->parser.frames_ok; }
 
 uint32_t bq_link_rx_errors(const bq_link_t *link)
 {
@@ -32,212 +40,16 @@ uint32_t bq_link_rx_errors(const bq_link_t *link)
     return p->bad_crc + p->bad_cobs + p->bad_length + p->oversize + p->unknown_id + p->bad_version;
 }
 
-/* ---- replies ---------------------------------------------------------------------------- */
-
-static void reply_error(bq_robot_t *r, uint8_t seq, uint8_t code, uint8_t about_id, uint32_t detail)
-{
-    const bq_msg_error_t msg = {.code = code, .about_id = about_id, .detail = detail};
-    uint8_t payload[BQ_ERROR_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_ERROR, payload, bq_pack_error(&msg, payload));
-}
-
-static void reply_info(bq_robot_t *r, uint8_t seq)
-{
-    const bq_slot_info_t *active = bq_store_active(&r->store);
-    const bq_msg_info_t msg = {
-        .fw_major = BQ_FW_VERSION_MAJOR, .fw_minor = BQ_FW_VERSION_MINOR, .fw_patch = BQ_FW_VERSION_PATCH,
-        .board = r->hal->board, .schema_hash = BQ_SCHEMA_HASH, .profile_hash = BQ_PROFILE_HASH,
-        .table_capacity = r->store.capacity, .active_generation = active->generation,
-        .active_crc32 = active->crc32, .max_payload = (uint8_t)BQ_MAX_PAYLOAD, .rx_window = BQ_LINK_RX_WINDOW,
-    };
-    uint8_t payload[BQ_INFO_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_INFO, payload, bq_pack_info(&msg, payload));
-}
-
-static void reply_pong(bq_robot_t *r, uint8_t seq, uint32_t token)
-{
-    const bq_msg_pong_t msg = {.token = token, .uptime_ms = bq_robot_uptime_ms(r),
-                               .rx_frames = r->link.parser.frames_ok, .rx_errors = bq_link_rx_errors(&r->link)};
-    uint8_t payload[BQ_PONG_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_PONG, payload, bq_pack_pong(&msg, payload));
-}
-
-static void reply_mode_state(bq_robot_t *r, uint8_t seq)
-{
-    const bq_msg_mode_state_t msg = {.mode = r->gait.mode, .faults = r->faults};
-    uint8_t payload[BQ_MODE_STATE_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_MODE_STATE, payload, bq_pack_mode_state(&msg, payload));
-}
-
-static void reply_table_ack(bq_robot_t *r, uint8_t seq, uint8_t table_id, bq_err_t status)
-{
-    const bq_msg_table_ack_t msg = {.table_id = table_id, .next_offset = r->store.transfer.next_offset,
-                                    .status = (uint8_t)status,
-                                    .active_generation = bq_store_committed(&r->store)->generation};
-    uint8_t payload[BQ_TABLE_ACK_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_TABLE_ACK, payload, bq_pack_table_ack(&msg, payload));
-}
-
-static void reply_table_status(bq_robot_t *r, uint8_t seq)
-{
-    const bq_slot_info_t *active = bq_store_active(&r->store);
-    const bq_transfer_t *t = &r->store.transfer;
-    const bq_msg_table_status_t msg = {
-        .active_generation = active->generation, .active_length = active->length, .active_crc32 = active->crc32,
-        .state = t->state, .pending_generation = t->generation, .pending_length = t->length,
-        .pending_crc32 = t->crc32, .next_offset = t->next_offset,
-    };
-    uint8_t payload[BQ_TABLE_STATUS_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, seq, BQ_MSG_TABLE_STATUS, payload, bq_pack_table_status(&msg, payload));
-}
-
-/* ---- requests --------------------------------------------------------------------------- */
-
-static void on_set_mode(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_set_mode_t msg;
-    if (!bq_unpack_set_mode(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    const bool have_table = bq_store_committed(&r->store)->generation != 0u;
-    const bq_err_t err = bq_gait_request(&r->gait, msg.mode, have_table);
-    if (err != BQ_ERR_OK) {
-        reply_error(r, f->seq, (uint8_t)err, f->msg_id, msg.mode);
-        return;
-    }
-    reply_mode_state(r, f->seq); /* the goals follow at the next cycle */
-}
-
-static void on_set_telemetry(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_set_telemetry_t msg;
-    if (!bq_unpack_set_telemetry(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    r->telemetry_divider = msg.divider;
-    r->telemetry_countdown = msg.divider;
-}
-
-static void on_table_begin(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_table_begin_t msg;
-    if (!bq_unpack_table_begin(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    const bq_err_t err = bq_store_begin(&r->store, msg.table_id, msg.length, msg.crc32, msg.generation);
-    reply_table_ack(r, f->seq, msg.table_id, err);
-}
-
-static void on_table_chunk(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_table_chunk_t msg;
-    if (!bq_unpack_table_chunk(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    const bq_err_t err = bq_store_chunk(&r->store, msg.table_id, msg.offset, msg.data, msg.data_len);
-    reply_table_ack(r, f->seq, msg.table_id, err);
-}
-
-static void on_table_commit(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_table_commit_t msg;
-    if (!bq_unpack_table_commit(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    const bq_err_t err = bq_store_commit(&r->store, msg.table_id, msg.crc32);
-    reply_table_ack(r, f->seq, msg.table_id, err);
-}
-
-static void on_table_abort(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_table_abort_t msg;
-    if (!bq_unpack_table_abort(f->payload, f->len, &msg)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    reply_table_ack(r, f->seq, msg.table_id, bq_store_abort(&r->store, msg.table_id));
-}
-
-static void on_table_read(bq_robot_t *r, const bq_frame_t *f)
-{
-    bq_msg_table_read_t req;
-    if (!bq_unpack_table_read(f->payload, f->len, &req)) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return;
-    }
-    if (req.length > BQ_MAX_CHUNK) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, req.length);
-        return;
-    }
-    bq_msg_table_data_t msg = {.source = req.source, .offset = req.offset, .data_len = req.length};
-    const bq_err_t err = bq_store_read(&r->store, req.source, req.offset, msg.data, req.length);
-    if (err != BQ_ERR_OK) {
-        reply_error(r, f->seq, (uint8_t)err, f->msg_id, req.offset);
-        return;
-    }
-    uint8_t payload[BQ_TABLE_DATA_MAX_SIZE];
-    bq_link_send(&r->link, r->hal, f->seq, BQ_MSG_TABLE_DATA, payload, bq_pack_table_data(&msg, payload));
-}
-
-/* Messages without fields: only their length is checked. */
-static bool empty_request_ok(bq_robot_t *r, const bq_frame_t *f)
-{
-    if (f->len != 0u) {
-        reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        return false;
-    }
-    return true;
-}
-
-static void handle_frame(bq_robot_t *r, const bq_frame_t *f)
-{
-    switch (f->msg_id) {
-    case BQ_MSG_HELLO:
-        /* Frozen message: answered whatever its payload, so any peer learns who we are. */
-        reply_info(r, f->seq);
-        break;
-    case BQ_MSG_PING: {
-        bq_msg_ping_t msg;
-        if (bq_unpack_ping(f->payload, f->len, &msg)) {
-            reply_pong(r, f->seq, msg.token);
-        } else {
-            reply_error(r, f->seq, BQ_ERR_BAD_LENGTH, f->msg_id, f->len);
-        }
-        break;
-    }
-    case BQ_MSG_SET_MODE: on_set_mode(r, f); break;
-    case BQ_MSG_SET_TELEMETRY: on_set_telemetry(r, f); break;
-    case BQ_MSG_TABLE_BEGIN: on_table_begin(r, f); break;
-    case BQ_MSG_TABLE_CHUNK: on_table_chunk(r, f); break;
-    case BQ_MSG_TABLE_COMMIT: on_table_commit(r, f); break;
-    case BQ_MSG_TABLE_ABORT: on_table_abort(r, f); break;
-    case BQ_MSG_TABLE_STATUS_REQUEST:
-        if (empty_request_ok(r, f)) {
-            reply_table_status(r, f->seq);
-        }
-        break;
-    case BQ_MSG_TABLE_READ: on_table_read(r, f); break;
-    default: /* a robot -> host message sent to us */
-        reply_error(r, f->seq, BQ_ERR_UNKNOWN_MESSAGE, f->msg_id, 0u);
-        break;
-    }
-}
-
-void bq_link_rx(bq_robot_t *r, const uint8_t *bytes, size_t n)
+void bq_link_rx(bq_link_t *link, const bq_hal_t *hal, const uint8_t *bytes, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
-        const bq_parse_result_t res = bq_parser_feed(&r->link.parser, bytes[i]);
+        const bq_parse_result_t res = bq_parser_feed(&link->parser, bytes[i]);
         if (res == BQ_PARSE_OK) {
-            handle_frame(r, &r->link.parser.frame);
+            link->on_frame(link->on_frame_ctx, &link->parser.frame);
         } else if (res == BQ_PARSE_BAD_VERSION) {
-            reply_error(r, 0u, BQ_ERR_BAD_VERSION, 0u, 0u);
+            bq_link_reply_error(link, hal, 0u, BQ_ERR_BAD_VERSION, 0u, 0u); /* seq 0: the header is not trusted */
         } else if (res == BQ_PARSE_UNKNOWN_ID) {
-            reply_error(r, 0u, BQ_ERR_UNKNOWN_MESSAGE, 0u, 0u);
+            bq_link_reply_error(link, hal, 0u, BQ_ERR_UNKNOWN_MESSAGE, 0u, 0u);
         }
         /* Bad CRC, COBS or length: dropped silently (noise, or a peer of another schema,
          * which learns that from HELLO/INFO); counted for PONG. */

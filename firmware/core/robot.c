@@ -7,19 +7,10 @@
 #include <string.h>
 
 #include "dynamixel.h"
+#include "requests.h"
 
 #define FOOT_STATUS_OFFSET 12u /* status byte within the 13-byte foot read */
 #define BUS_FAULTS (BQ_FAULT_SERVO_SILENT | BQ_FAULT_FOOT_RIGHT_SILENT | BQ_FAULT_FOOT_LEFT_SILENT | BQ_FAULT_BUS_CHECKSUM)
-
-uint32_t bq_robot_uptime_ms(bq_robot_t *r)
-{
-    const uint32_t now = r->hal->micros(r->hal->ctx);
-    const uint32_t elapsed_us = now - r->last_us + r->uptime_rem_us; /* unsigned: wraps correctly */
-    r->last_us = now;
-    r->uptime_ms += elapsed_us / 1000u;
-    r->uptime_rem_us = elapsed_us % 1000u;
-    return r->uptime_ms;
-}
 
 static void load_table_view(bq_robot_t *r)
 {
@@ -35,7 +26,7 @@ void bq_robot_init(bq_robot_t *r, const bq_hal_t *hal)
 {
     memset(r, 0, sizeof *r);
     r->hal = hal;
-    bq_link_init(&r->link);
+    bq_link_init(&r->link, bq_requests_on_frame, r); /* the link hands every frame to requests.c */
     if (hal->flash == NULL || bq_store_init(&r->store, hal->flash) != BQ_ERR_OK) {
         /* No usable flash: the robot still runs, but every upload is refused (capacity 0). */
         memset(&r->store, 0, sizeof r->store);
@@ -50,7 +41,7 @@ void bq_robot_init(bq_robot_t *r, const bq_hal_t *hal)
     }
 }
 
-void bq_robot_host_rx(bq_robot_t *r, const uint8_t *bytes, size_t n) { bq_link_rx(r, bytes, n); }
+void bq_robot_host_rx(bq_robot_t *r, const uint8_t *bytes, size_t n) { bq_link_rx(&r->link, r->hal, bytes, n); }
 
 /* ---- bus ---------------------------------------------------------------------------------- */
 

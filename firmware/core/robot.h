@@ -9,6 +9,8 @@
  * one), compute the ZMP under the support foot and the state, advance the gait; at the first
  * cycle of a phase pick the greedy action; compute 18 goal positions and send one SYNC_WRITE;
  * emit telemetry; switch to a newly committed table only here, at the cycle boundary.
+ * Host bytes go to the link (link.h, a transport), which hands each checked frame to
+ * bq_requests_on_frame (requests.h), wired here with the robot as its context.
  * All state lives in bq_robot_t, which the board owns (no globals, no malloc). */
 #ifndef BQ_ROBOT_H
 #define BQ_ROBOT_H

@@ -1,4 +1,5 @@
-/* The host link end to end over frames: every request and its answer. */
+/* The host link alone (a transport handing checked frames to its callback), then end to end
+ * over frames through the robot: every request and its answer. */
 #include <string.h>
 
 #include "check.h"
@@ -52,6 +53,49 @@ static bq_msg_table_ack_t send_chunk(uint32_t offset, uint32_t n)
     bq_msg_table_chunk_t c = {.table_id = 1, .offset = offset, .data_len = (uint8_t)n};
     memcpy(c.data, &table[offset], n);
     return ask_ack(BQ_MSG_TABLE_CHUNK, payload, bq_pack_table_chunk(&c, payload));
+}
+
+/* What the link handed to its callback. */
+typedef struct {
+    uint32_t calls;
+    uint8_t seq[4], msg_id[4];
+} frame_log_t;
+
+static void log_frame(void *ctx, const bq_frame_t *frame)
+{
+    frame_log_t *log = ctx;
+    if (log->calls < 4u) {
+        log->seq[log->calls] = frame->seq;
+        log->msg_id[log->calls] = frame->msg_id;
+    }
+    log->calls++;
+}
+
+static void transport_only(void)
+{
+    static bq_link_t link;
+    frame_log_t log = {0};
+    bq_link_init(&link, log_frame, &log);
+    fake.host_len = 0;
+
+    uint8_t wire[3u * BQ_FRAME_MAX_WIRE];
+    size_t n = bq_frame_encode(1, BQ_MSG_HELLO, NULL, 0, wire);
+    const uint8_t bad_crc[6] = {BQ_PROTOCOL_VERSION, 2, BQ_MSG_HELLO, 0, 0x12, 0x34};
+    n += bq_cobs_encode(bad_crc, sizeof bad_crc, &wire[n]);
+    wire[n++] = 0;
+    uint8_t payload[BQ_MAX_PAYLOAD];
+    const bq_msg_ping_t ping = {.token = 5};
+    n += bq_frame_encode(3, BQ_MSG_PING, payload, (uint8_t)bq_pack_ping(&ping, payload), &wire[n]);
+    bq_link_rx(&link, &fake.hal, wire, n);
+
+    CHECK_EQ(log.calls, 2); /* the checked frames, in order; the bad CRC never reaches it */
+    CHECK_EQ(log.seq[0], 1);
+    CHECK_EQ(log.msg_id[0], BQ_MSG_HELLO);
+    CHECK_EQ(log.seq[1], 3);
+    CHECK_EQ(log.msg_id[1], BQ_MSG_PING);
+    CHECK_EQ(fake.host_len, 0); /* answering is the callback's business */
+    CHECK_EQ(bq_link_rx_frames(&link), 2);
+    CHECK_EQ(bq_link_rx_errors(&link), 1);
 }
 
 static void hello_ping_and_errors(void)
@@ -195,6 +239,7 @@ void test_link(void)
 {
     fake_robot_init(&fake, 160u * 1024u, 1024u, 2u);
     fake_robot_stand(&fake);
+    transport_only();
     bq_robot_init(&robot, &fake.hal);
     hello_ping_and_errors();
     modes();
