@@ -73,7 +73,7 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
     crossed or max_steps phases."""
     common.check_terrain(terrain)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
-    obs, info = env.reset(seed=seed, options=None if robot is None else {"robot": robot})
+    obs, info = common.reset(env, seed, robot)
     result = EvalResult()
     while result.steps < max_steps:
         e, action = policy(obs)

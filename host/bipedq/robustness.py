@@ -5,6 +5,9 @@
 - the constant-gait baseline: the best of the 16 paradigm actions held constant with zero bias
   on the nominal robot (crossing first, then phases walked, then distance), walked on the same
   robots. A learned table must beat it: without it, a robustness figure says nothing;
+- a second, stronger baseline: the constant action that does best on the family's selection
+  robots (the ones training judges on, not the held-out ones): the open-loop gait a builder
+  would pick after trying all 16 on a few robots;
 - one_at_a_time(): each of the family's ranges at its low and its high end, on an otherwise
   nominal robot, for the table and the baseline.
 """
@@ -75,6 +78,18 @@ def best_constant_action(terrain: str, max_steps: int | None = None, env=None) -
     return max(walks, key=lambda aw: (aw[1].crossed, aw[1].steps, aw[1].distance_m, -aw[0]))
 
 
+def best_family_constant(terrain: str, family, max_steps: int, env=None, count: int = 10) -> int:
+    """The paradigm action that, held constant, walks best on `count` selection robots of the
+    family (robots that training judges on too, never the held-out ones)."""
+    env = env or common.make_env(terrain)
+    robots = family.selection(count)
+    scores = []
+    for a in range(common.ACTIONS):
+        w = walk_robots(constant_policy(a), "", terrain, robots, max_steps, env)
+        scores.append((w.full, float(np.mean(w.distance_m)), -a))
+    return -max(scores)[2]
+
+
 @dataclass
 class Robustness:
     terrain: str
@@ -83,12 +98,23 @@ class Robustness:
     constant_action: int
     table: Walks
     baseline: Walks
+    family_action: int | None = None
+    family_baseline: Walks | None = None
 
     def lines(self) -> list[str]:
-        return [f"{self.table.count} held-out robots of family {self.family!r} (seed {self.seed}), "
-                f"{self.terrain}, {self.table.max_steps} phases:",
-                "  " + self.table.line(),
-                "  " + self.baseline.line()]
+        out = [f"{self.table.count} held-out robots of family {self.family!r} (seed {self.seed}), "
+               f"{self.terrain}, {self.table.max_steps} phases:",
+               "  " + self.table.line(),
+               "  " + self.baseline.line() + "  <- best constant gait of the nominal robot"]
+        if self.family_baseline is not None:
+            out.append("  " + self.family_baseline.line() + "  <- best constant gait on the family's selection robots")
+        return out
+
+    def beats(self, baseline: "Walks | None" = None) -> bool:
+        """More robots walking the whole episode than the baseline, or as many and farther."""
+        b = baseline or self.baseline
+        t_mean, b_mean = np.mean(self.table.distance_m), np.mean(b.distance_m)
+        return self.table.full > b.full or (self.table.full == b.full and t_mean > b_mean)
 
 
 def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
@@ -98,18 +124,23 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain)
     action, _ = best_constant_action(terrain, max_steps, env)
+    family_action = best_family_constant(terrain, family, max_steps, env)
     robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
     table_walks = Walks("table", max_steps)
     base_walks = Walks(f"constant action {action}", max_steps)
-    for robot in robots:        # one robot at a time, both policies: a progress bar means robots
-        for policy, out in ((table_policy(table), table_walks), (constant_policy(action), base_walks)):
+    family_walks = Walks(f"constant action {family_action}", max_steps)
+    policies = ((table_policy(table), table_walks), (constant_policy(action), base_walks),
+                (constant_policy(family_action), family_walks))
+    for robot in robots:        # one robot at a time, every policy: a progress bar means robots
+        for policy, out in policies:
             r = walk(policy, env, terrain, 0, max_steps, robot=robot)
             out.steps.append(r.steps)
             out.distance_m.append(r.distance_m)
             out.crossed.append(r.crossed)
-    return Robustness(terrain, family.name, seed, action, table_walks, base_walks)
+    return Robustness(terrain, family.name, seed, action, table_walks, base_walks,
+                      family_action, family_walks)
 
 
 @dataclass

@@ -81,7 +81,7 @@ def test_ctrl_c_on_the_command_line_leaves_a_resumable_run(tmp_path):
     import sys
     import time
     out = tmp_path / "run"
-    cmd = [sys.executable, "-P", "-m", "bipedq.cli", "train", "--algo", "daq", "--terrain", "flat",
+    cmd = [sys.executable, "-m", "bipedq.cli", "train", "--algo", "daq", "--terrain", "flat",
            "--episodes", "100000", "--out", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "log.csv"

@@ -82,10 +82,11 @@ def _run_family(args, table, terrain: str) -> int:
     for line in result.lines():
         print(line)
     print(f"  ({time.perf_counter() - t0:.1f} s)")
-    if result.table.full < result.baseline.full or (
-            result.table.full == result.baseline.full
-            and result.table.distance_summary()["mean"] <= result.baseline.distance_summary()["mean"]):
-        print("  the table does not beat the constant gait on these robots: not worth uploading")
+    if not result.beats():
+        print("  the table does not beat the nominal robot's best constant gait on these robots: "
+              "not worth uploading")
+    elif not result.beats(result.family_baseline):
+        print("  the table beats the nominal robot's best constant gait, not the family's")
     if args.one_at_a_time:
         action, rows = robustness.one_at_a_time(table, terrain, args.robots, args.max_steps)
         print(f"one parameter at a time (nominal robot otherwise), phases walked: table | constant action {action}")

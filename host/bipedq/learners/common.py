@@ -203,7 +203,7 @@ def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: i
 
 def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
              learn: bool, greedy_only: bool, robot=None) -> EpisodeResult:
-    obs, info = env.reset(seed=env_seed(seed, episode), options=None if robot is None else {"robot": robot})
+    obs, info = reset(env, env_seed(seed, episode), robot)
     total, randoms, steps, fallen, distance = 0.0, 0, 0, False, 0.0
     while steps < max_steps:
         decision = learner.act(obs, episode, rng, greedy_only)
@@ -220,6 +220,14 @@ def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng
             break
     return EpisodeResult(episode, steps, distance, fallen, total, randoms,
                          bool(info.get("crossed", False)), str(info.get("robot_id", "nominal")))
+
+
+def reset(env, seed: int, robot=None):
+    """env.reset(seed=...), walking `robot` (a sim2d.RobotParams) this episode when given: any
+    Gymnasium env works, and only a sim2d env need know the robot option."""
+    if robot is None:
+        return env.reset(seed=seed)
+    return env.reset(seed=seed, options={"robot": robot})
 
 
 def checked_array(arrays: dict, name: str, shape: tuple) -> np.ndarray:
