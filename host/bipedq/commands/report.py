@@ -1,4 +1,5 @@
-"""`bipedq report`: reproduce the paper's Figs. 14-19 and Table 2 into docs/replication.md."""
+"""`bipedq report`: reproduce the paper's Figs. 14-19 and Table 2 into docs/replication.md, and
+judge every table on held-out robots beside the constant gait."""
 from __future__ import annotations
 
 import os
@@ -6,15 +7,21 @@ import os
 
 def register(sub) -> None:
     p = sub.add_parser("report", help="train the paper's experiments over several seeds and write "
-                       "docs/replication.md with Figs. 14-19 and Table 2")
+                       "docs/replication.md with Figs. 14-19, Table 2 and the tables on held-out robots")
     p.add_argument("--quick", action="store_true",
                    help="short schedule (300 episodes flat and slopes, 50 on the seesaw, 2 seeds)")
     p.add_argument("--seeds", type=int, help="seeds per experiment (default: 3 full, 2 quick)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel training processes")
+    p.add_argument("--robots", metavar="FAMILY", help="train the CAQ/DAQ runs over a robot family "
+                   "(configs/robots/NAME.toml or a path; a new robot each episode) into runs of their "
+                   "own (runs/report-quick-FAMILY, ...), and judge them on its held-out robots "
+                   "(default: the nominal robot; judged on family 'bioloid')")
     p.add_argument("--runs", metavar="DIR", help="where runs are found or started "
-                   "(default: runs/report-full or runs/report-quick)")
-    p.add_argument("--doc", metavar="FILE", help="markdown to write (default docs/replication.md)")
-    p.add_argument("--no-train", action="store_true", help="only draw from runs already there")
+                   "(default: runs/report-full or runs/report-quick, -FAMILY with --robots)")
+    p.add_argument("--doc", metavar="FILE", help="markdown to write (default docs/replication.md); "
+                   "the figures go to its folder's figures/")
+    p.add_argument("--no-train", action="store_true", help="only draw from runs already there "
+                   "(the held-out evaluations are redone where a table changed)")
     p.set_defaults(func=run)
 
 
@@ -24,6 +31,7 @@ def run(args) -> int:
 
     from bipedq import paths, report
     from bipedq.errors import UserError
+    from bipedq.learners import common
     schedule = report.QUICK if args.quick else report.FULL
     if args.seeds is not None:
         if args.seeds < 1:
@@ -31,17 +39,27 @@ def run(args) -> int:
         schedule = dataclasses.replace(schedule, seeds=args.seeds)
     if args.jobs < 1:
         raise UserError("--jobs must be at least 1")
-    runs = Path(args.runs) if args.runs else paths.ROOT / "runs" / f"report-{schedule.name}"
+    if args.robots:
+        common.load_robot_family(args.robots)     # a clear error before anything trains
+        schedule = dataclasses.replace(schedule, robots=args.robots)
+    runs = Path(args.runs) if args.runs else paths.ROOT / "runs" / schedule.runs_name()
     doc = Path(args.doc) if args.doc else paths.ROOT / "docs" / "replication.md"
     wall = None
-    if not args.no_train:
-        print(f"training {schedule.name} schedule, {schedule.seeds} seeds, {args.jobs} processes -> {runs}")
-        wall = report.run_all(schedule, runs, args.jobs)
-    command = "bipedq report" + (" --quick" if args.quick else "") + (
-        f" --seeds {args.seeds}" if args.seeds else "")
     try:
+        if not args.no_train:
+            print(f"training {schedule.name} schedule, {schedule.seeds} seeds, {args.jobs} processes"
+                  + (f", CAQ/DAQ over robot family {args.robots!r}" if args.robots else "") + f" -> {runs}")
+            wall = report.run_all(schedule, runs, args.jobs)
+        else:
+            report.run_all(schedule, runs, args.jobs, train_runs=False)
+        command = "bipedq report" + (" --quick" if args.quick else "") + (
+            f" --seeds {args.seeds}" if args.seeds else "") + (f" --robots {args.robots}" if args.robots else "")
         numbers = report.write_report(schedule, runs, doc, doc.parent / "figures", wall, command)
     except FileNotFoundError as e:
         raise UserError(f"missing run output {e.filename}: run without --no-train first") from None
     print(f"wrote {doc}: CAQ vs DAQ last-5 distance {100 * numbers['caq_vs_daq']:+.0f}%")
+    if numbers["robustness"]:
+        print("table beats the constant gait on held-out robots: "
+              + ", ".join(f"{n} {ok if isinstance(ok, str) else ('yes' if ok else 'no')}"
+                          for n, ok in numbers["robustness"].items()))
     return 0

@@ -1,0 +1,334 @@
+"""The report's runs: plan the training jobs and the held-out evaluations, run them in a process
+pool (each job as soon as what it needs is done), and load everything the report is drawn from
+into a RunData (the only part of the report that trains or walks the simulator).
+
+Runs live under runs/report-{full,quick}[-FAMILY]/<experiment>/seed<k>/; a finished run found
+there is reused, an unfinished one resumed, so a report can be re-drawn without retraining. A
+table's held-out evaluation is kept beside it (robustness-FAMILY.json) and redone only when the
+table, the family file or the evaluation's settings change.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bipedq.learners.trainer import RunConfig, read_checkpoint, read_eval_log, read_log, train
+
+PAPER_EPISODES = 2500
+KTL_EPISODES = 100
+# The held-out evaluation: ROBUSTNESS_ROBOTS robots of the family (ROBUSTNESS_FAMILY unless the
+# runs were trained over another), drawn from its held-out stream with ROBUSTNESS_SEED.
+ROBUSTNESS_ROBOTS = 50
+ROBUSTNESS_FAMILY = "bioloid"
+ROBUSTNESS_SEED = 0
+ROBUSTNESS_VERSION = 1      # bump when what robustness-FAMILY.json holds changes
+
+
+@dataclass(frozen=True)
+class Schedule:
+    name: str
+    flat_episodes: int
+    slope_episodes: int
+    seesaw_episodes: int
+    seeds: int
+    robots: str | None = None     # a robot family the CAQ/DAQ runs train over (None: nominal)
+
+    @property
+    def decay_T(self) -> float:
+        """Exploration decay scaled with the schedule (300 at the paper's 2500 episodes)."""
+        return 300.0 * self.flat_episodes / PAPER_EPISODES
+
+    @property
+    def judged_on(self) -> str:
+        """The family whose held-out robots judge the tables."""
+        return self.robots or ROBUSTNESS_FAMILY
+
+    def runs_name(self) -> str:
+        """runs/<this>: report-quick, report-full, report-quick-bioloid, ..."""
+        return f"report-{self.name}" + (f"-{Path(self.robots).stem}" if self.robots else "")
+
+
+FULL = Schedule("full", PAPER_EPISODES, PAPER_EPISODES, KTL_EPISODES, seeds=3)
+QUICK = Schedule("quick", 300, 300, 50, seeds=2)
+
+CAQ_EXPERIMENTS = {"flat_caq": ("caq", "flat"), "flat_daq": ("daq", "flat"),
+                   "uphill_caq": ("caq", "uphill"), "downhill_caq": ("caq", "downhill")}
+EXPERIENCES = ("flat_caq", "uphill_caq", "downhill_caq")   # KTL's experience order
+SEESAW_RUNS = ("seesaw_ktl", "seesaw_only_flat", "seesaw_only_uphill", "seesaw_only_downhill")
+# The runs whose table the report judges on held-out robots, and their terrain.
+TABLE_RUNS = {**{n: t for n, (_, t) in CAQ_EXPERIMENTS.items()}, "seesaw_ktl": "seesaw"}
+
+
+def run_dir(runs: Path, name: str, seed: int) -> Path:
+    return runs / name / f"seed{seed}"
+
+
+def plan(schedule: Schedule, runs: Path) -> tuple[list, list]:
+    """(stage-1 jobs: the CAQ/DAQ runs, over schedule.robots if set; stage-2 jobs: KTL and each
+    experience alone on the seesaw, on the nominal robot), each (RunConfig as a dict, out dir)."""
+    first, second = [], []
+    for seed in range(schedule.seeds):
+        for name, (algo, terrain) in CAQ_EXPERIMENTS.items():
+            episodes = schedule.flat_episodes if terrain == "flat" else schedule.slope_episodes
+            cfg = RunConfig(algo, terrain, episodes, seed, hyper={"decay_T": schedule.decay_T},
+                            robots=schedule.robots)
+            first.append((dataclasses.asdict(cfg), str(run_dir(runs, name, seed))))
+        exp_dirs = [str(run_dir(runs, e, seed)) for e in EXPERIENCES]
+        for name, dirs in [("seesaw_ktl", exp_dirs)] + [
+                (f"seesaw_only_{e.split('_')[0]}", [d]) for e, d in zip(EXPERIENCES, exp_dirs)]:
+            cfg = RunConfig("ktl", "seesaw", schedule.seesaw_episodes, seed, experiences=dirs)
+            second.append((dataclasses.asdict(cfg), str(run_dir(runs, name, seed))))
+    return first, second
+
+
+def robustness_plan(schedule: Schedule, runs: Path) -> list[tuple]:
+    """One held-out evaluation job per table: (run dir, terrain, family, count, seed)."""
+    return [(str(run_dir(runs, name, seed)), terrain, schedule.judged_on, ROBUSTNESS_ROBOTS, ROBUSTNESS_SEED)
+            for seed in range(schedule.seeds) for name, terrain in TABLE_RUNS.items()]
+
+
+def _job(args: tuple[dict, str]) -> tuple[str, float]:
+    """One training run in a worker process: reuse, resume or start it. Returns (dir, wall s)."""
+    cfg_dict, out = args
+    cfg = RunConfig(**cfg_dict)
+    out_path = Path(out)
+    t0 = time.perf_counter()
+    ckpt = out_path / "checkpoint.npz"
+    if ckpt.exists():
+        done = read_checkpoint(ckpt)[0]["episodes_done"]
+        if done >= cfg.episodes and (out_path / "table.bin").exists():
+            return out, 0.0
+        train(cfg, out_path, resume=True, progress=False)
+    else:
+        train(cfg, out_path, progress=False)
+    return out, time.perf_counter() - t0
+
+
+# ---- held-out robots ----------------------------------------------------------------------------
+
+def robustness_file(out: Path, family: str) -> Path:
+    return Path(out) / f"robustness-{Path(family).stem}.json"
+
+
+def _robustness_key(out: Path, terrain: str, family: str, count: int, seed: int) -> dict:
+    from bipedq.learners import common
+    fam = common.load_robot_family(family)
+    sha = lambda p: hashlib.sha256(Path(p).read_bytes()).hexdigest()   # noqa: E731
+    return {"version": ROBUSTNESS_VERSION, "table_sha256": sha(Path(out) / "table.bin"),
+            "family": fam.name, "family_sha256": sha(fam.source), "terrain": terrain,
+            "count": count, "seed": seed}
+
+
+def _walk_dict(r) -> dict:
+    return {"steps": int(r.steps), "distance_m": float(r.distance_m), "fallen": bool(r.fallen),
+            "crossed": bool(r.crossed)}
+
+
+def _robustness_job(args: tuple) -> tuple[str, float]:
+    """One table on the held-out robots and one parameter at a time, beside the constant gait
+    (bipedq.robustness), kept in DIR/robustness-FAMILY.json. Returns (file, wall s; 0 if the
+    file was current)."""
+    from bipedq import robustness
+    from bipedq.evaluate import constant_policy, evaluate_table, load_table, walk
+    from bipedq.learners import common
+    out, terrain, family, count, seed = args
+    path = robustness_file(out, family)
+    key = _robustness_key(out, terrain, family, count, seed)
+    if path.exists():
+        try:
+            if json.loads(path.read_text()).get("key") == key:
+                return str(path), 0.0
+        except json.JSONDecodeError:
+            pass
+    t0 = time.perf_counter()
+    table = load_table(out)
+    held = robustness.held_out(table, terrain, family, count, seed)
+    action, sweep = robustness.one_at_a_time(table, terrain, family)
+    if action != held.constant_action:
+        raise RuntimeError(f"{out}: held_out and one_at_a_time chose constant actions "
+                           f"{held.constant_action} and {action}")
+    base_nominal = walk(constant_policy(action), common.make_env(terrain), terrain, 0)
+    walks = lambda w: {"name": w.name, "max_steps": w.max_steps, "steps": list(map(int, w.steps)),   # noqa: E731
+                       "distance_m": list(map(float, w.distance_m)), "crossed": list(map(bool, w.crossed))}
+    data = {"key": key, "constant_action": int(action),
+            "nominal": {"table": _walk_dict(evaluate_table(table, terrain, seed=0)),
+                        "baseline": _walk_dict(base_nominal)},
+            "held_out": {"table": walks(held.table), "baseline": walks(held.baseline)},
+            "one_at_a_time": [dataclasses.asdict(r) for r in sweep]}
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)
+    return str(path), time.perf_counter() - t0
+
+
+@dataclass
+class NominalWalk:
+    steps: int
+    distance_m: float
+    fallen: bool
+    crossed: bool
+
+
+@dataclass
+class TableRobustness:
+    """One table judged beside the constant gait: on the nominal robot, on the held-out robots
+    (bipedq.robustness.Robustness) and one parameter at a time (bipedq.robustness.OneAtATime)."""
+    nominal_table: NominalWalk
+    nominal_baseline: NominalWalk
+    held: "object"              # bipedq.robustness.Robustness
+    sweep: list                 # [bipedq.robustness.OneAtATime]
+
+    @property
+    def constant_action(self) -> int:
+        return self.held.constant_action
+
+
+def load_robustness(path: Path) -> TableRobustness:
+    from bipedq import robustness
+    d = json.loads(Path(path).read_text())
+    key = d["key"]
+    walks = {k: robustness.Walks(**v) for k, v in d["held_out"].items()}
+    held = robustness.Robustness(key["terrain"], key["family"], key["seed"], d["constant_action"],
+                                 walks["table"], walks["baseline"])
+    sweep = [robustness.OneAtATime(**{**r, "value": tuple(r["value"]) if isinstance(r["value"], list)
+                                      else r["value"]}) for r in d["one_at_a_time"]]
+    return TableRobustness(NominalWalk(**d["nominal"]["table"]), NominalWalk(**d["nominal"]["baseline"]),
+                           held, sweep)
+
+
+# ---- running ------------------------------------------------------------------------------------
+
+def run_all(schedule: Schedule, runs: Path, jobs: int, echo=print, train_runs: bool = True) -> float:
+    """Train everything the report needs and judge every table on held-out robots, in `jobs`
+    processes: a KTL run starts once its seed's experiences are trained, a table's held-out
+    evaluation once its run is. train_runs=False: only the held-out evaluations (of runs that
+    are there). Returns the wall time in seconds."""
+    t0 = time.perf_counter()
+    tasks: dict[str, tuple] = {}          # key -> (function, argument, keys it waits for)
+    if train_runs:
+        first, second = plan(schedule, runs)
+        for cfg, out in first:
+            tasks[out] = (_job, (cfg, out), ())
+        for cfg, out in second:
+            tasks[out] = (_job, (cfg, out), tuple(cfg["experiences"]))
+    for args in robustness_plan(schedule, runs):
+        tasks["robustness:" + args[0]] = (_robustness_job, args, (args[0],) if train_runs else ())
+    done: set[str] = set()
+    running: dict = {}
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        while tasks or running:
+            for key in [k for k, (_, _, deps) in tasks.items() if all(d in done for d in deps)]:
+                fn, arg, _ = tasks.pop(key)
+                running[pool.submit(fn, arg)] = key
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                key = running.pop(fut)
+                out, wall = fut.result()
+                done.add(key)
+                what = "held-out robots" if key.startswith("robustness:") else "trained"
+                echo(f"  {'found' if wall == 0 else what} {out}" + (f" in {wall:.0f} s" if wall else ""))
+    return time.perf_counter() - t0
+
+
+# ---- what the report is drawn from ---------------------------------------------------------------
+
+LAST_POLICY_EPISODES = 10
+
+
+@dataclass
+class RunData:
+    """Everything the report's numbers come from, read or walked from the runs."""
+    schedule: Schedule
+    logs: dict[str, list[dict]]                  # run name -> per seed read_log() columns
+    eval_logs: dict[str, list[dict]]             # CAQ/DAQ run name -> per seed read_eval_log()
+    train_seconds: dict[str, list[float]]        # CAQ/DAQ runs and seesaw_ktl, per seed
+    greedy: dict[str, list]                      # run name -> per seed greedy EvalResult of table.bin
+    last_policy: dict[str, list[tuple[float, float]]]   # CAQ/DAQ run -> per seed (greedy, exploring)
+    switches: list[list[tuple[int, ...]]]        # per seed: the fixed switches that cross
+    robustness: dict[str, list[TableRobustness]] = field(default_factory=dict)   # TABLE_RUNS, per seed
+
+    @property
+    def seeds(self) -> int:
+        return self.schedule.seeds
+
+
+def _train_seconds(runs: Path, seeds: int) -> dict[str, list[float]]:
+    """Wall time each run spent training (from its checkpoint), per experiment."""
+    names = list(CAQ_EXPERIMENTS) + ["seesaw_ktl"]
+    return {n: [float(read_checkpoint(run_dir(runs, n, s) / "checkpoint.npz")[0].get("train_s", 0.0))
+                for s in range(seeds)] for n in names}
+
+
+def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
+    from bipedq.evaluate import evaluate_table, load_table
+    return [evaluate_table(load_table(run_dir(runs, name, s)), terrain, seed=0) for s in range(seeds)]
+
+
+def _last_policy_steps(runs: Path, name: str, seed: int, terrain: str) -> tuple[float, float]:
+    """Mean steps of a run's last learner (its checkpoint, not table.bin), frozen, over
+    LAST_POLICY_EPISODES fresh episodes: (greedy as the firmware runs it, exploring as in
+    training at the run's last epsilon with CAQ's sampled bias). Separates what the policy
+    knows from what its exploration costs."""
+    from bipedq.learners import common, trainer
+    meta, arrays = trainer.read_checkpoint(run_dir(runs, name, seed) / "checkpoint.npz")
+    cfg = trainer.RunConfig(**meta["config"])
+    learner = trainer.make_learner(cfg)
+    learner.load_arrays(arrays)
+    env, after = common.make_env(terrain, cfg.reward_lambda), int(meta["episodes_done"])
+    episodes = range(after, after + LAST_POLICY_EPISODES)
+    greedy = [common.evaluate_greedy(env, learner, e, seed, cfg.steps_per_episode).steps for e in episodes]
+    trained = [common.run_episode(env, learner, e, seed, cfg.steps_per_episode, learn=False).steps
+               for e in episodes]
+    return float(np.mean(greedy)), float(np.mean(trained))
+
+
+def fixed_switches(runs: Path, seed: int) -> list[tuple[int, ...]]:
+    """Every fixed stage -> experience assignment (3^3 of them) over one seed's flat, uphill and
+    downhill CAQ tables, each walked on the seesaw as the firmware would: those that cross the
+    board. What a KTL table over these experiences can do, whatever KTL learns."""
+    import itertools
+
+    from bipedq.learners import common
+    from bipedq.learners.ktl import load_experience
+    exps = [load_experience(run_dir(runs, f"{e}_caq", seed)) for e in ("flat", "uphill", "downhill")]
+    env = common.make_env("seesaw")
+    crossing = []
+    for assign in itertools.product(range(len(exps)), repeat=len(exps)):
+        obs, info = env.reset(seed=0)
+        for _ in range(common.EPISODE_STEPS["seesaw"]):
+            e = exps[assign[int(obs["stage"])]]
+            obs, _, ended, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
+            if ended:
+                break
+        if info["crossed"]:
+            crossing.append(assign)
+    return crossing
+
+
+def load(schedule: Schedule, runs: Path) -> RunData:
+    """Read the runs' logs and walk their tables (greedy, frozen, fixed switches); the held-out
+    evaluations come from robustness-FAMILY.json (computed here, in this process, for a table
+    whose file is missing or out of date: run_all does it in the pool)."""
+    seeds = schedule.seeds
+    logs = {n: [read_log(run_dir(runs, n, s) / "log.csv") for s in range(seeds)]
+            for n in list(CAQ_EXPERIMENTS) + list(SEESAW_RUNS)}
+    eval_logs = {n: [read_eval_log(run_dir(runs, n, s) / "eval.csv") for s in range(seeds)]
+                 for n in CAQ_EXPERIMENTS}
+    greedy = {n: _greedy_eval(runs, n, seeds, t) for n, (_, t) in CAQ_EXPERIMENTS.items()}
+    for n in SEESAW_RUNS:
+        greedy[n] = _greedy_eval(runs, n, seeds, "seesaw")
+    last = {n: [_last_policy_steps(runs, n, s, t) for s in range(seeds)]
+            for n, (_, t) in CAQ_EXPERIMENTS.items()}
+    rob: dict[str, list[TableRobustness]] = {n: [] for n in TABLE_RUNS}
+    for args in robustness_plan(schedule, runs):
+        path, _ = _robustness_job(args)
+        rob[Path(args[0]).parent.name].append(load_robustness(Path(path)))
+    return RunData(schedule, logs, eval_logs, _train_seconds(runs, seeds), greedy, last,
+                   [fixed_switches(runs, s) for s in range(seeds)], rob)
