@@ -23,7 +23,7 @@ $(BUILD)/core_tests: $(CORE_SRC) $(TEST_SRC) $(HEADERS) Makefile
 
 # The end-to-end walk the firmware must reproduce, computed by protocol/bipedq_core/chain.py.
 $(BUILD)/chain_walk.json: test/chain_walk_vector.py ../protocol/bipedq_core/chain.py ../protocol/bipedq_core/profile.py \
-		../protocol/bipedq_core/messages.py ../host/bipedq/tablefile.py
+		../protocol/bipedq_core/messages.py ../protocol/bipedq_core/table_layout.py ../host/bipedq/tablefile.py
 	@mkdir -p $(BUILD)
 	$(PY) test/chain_walk_vector.py > $@.tmp && mv $@.tmp $@
 

@@ -111,10 +111,15 @@ class Robustness:
         return out
 
     def beats(self, baseline: "Walks | None" = None) -> bool:
-        """More robots walking the whole episode than the baseline, or as many and farther."""
+        """beats() of the table against a baseline (default the nominal robot's constant gait)."""
         b = baseline or self.baseline
-        t_mean, b_mean = np.mean(self.table.distance_m), np.mean(b.distance_m)
-        return self.table.full > b.full or (self.table.full == b.full and t_mean > b_mean)
+        return beats(self.table.full, b.full, float(np.mean(self.table.distance_m)), float(np.mean(b.distance_m)))
+
+
+def beats(table_full: int, baseline_full: int, table_mean_m: float, baseline_mean_m: float) -> bool:
+    """The bar a table must clear to be worth uploading (issue 11): the whole episode on at
+    least as many robots as the constant gait, and farther on average."""
+    return table_full >= baseline_full and table_mean_m > baseline_mean_m
 
 
 def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,

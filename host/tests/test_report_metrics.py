@@ -58,7 +58,8 @@ def _data(caq_m=1.2, daq_m=1.0, ktl_crossed=(1, 1), single_crossed=(0, 0), robus
 def _table_robustness(table_full, base_full, table_m, base_m, terrain="flat"):
     max_steps = 300 if terrain == "flat" else 100
     held = Robustness(terrain, "bioloid", 0, 5, _walks("table", table_full, max_steps=max_steps, distance=table_m),
-                      _walks("constant action 5", base_full, max_steps=max_steps, distance=base_m))
+                      _walks("constant action 5", base_full, max_steps=max_steps, distance=base_m),
+                      14, _walks("constant action 14", base_full + 3, max_steps=max_steps, distance=base_m * 2))
     sweep = [OneAtATime("torso.mass_kg", "low", 0.9, max_steps, 12), OneAtATime("torso.mass_kg", "high", 1.1, 40, max_steps),
              OneAtATime("servos.offset_counts", "low", (-3,) * 18, max_steps, max_steps),
              OneAtATime("servos.offset_counts", "high", (3,) * 18, 8, 9)]
@@ -123,13 +124,15 @@ def test_no_robustness_results_without_held_out_walks():
 
 # ---- robustness ---------------------------------------------------------------------------------
 
-def test_beating_the_constant_gait_needs_more_robots_full_and_farther():
+def test_beating_the_constant_gait_needs_as_many_robots_full_and_farther():
     beats = metrics.compare(_walks("t", 5, distance=2.0), _walks("b", 3, distance=1.0))
     assert beats.more_full and beats.farther and beats.beats
     nearer = metrics.compare(_walks("t", 5, distance=0.5), _walks("b", 3, distance=1.0))
     assert nearer.more_full and not nearer.farther and not nearer.beats
     as_many = metrics.compare(_walks("t", 3, distance=2.0), _walks("b", 3, distance=1.0))
-    assert not as_many.more_full and not as_many.beats
+    assert as_many.more_full and as_many.beats
+    fewer = metrics.compare(_walks("t", 2, distance=2.0), _walks("b", 3, distance=1.0))
+    assert not fewer.more_full and not fewer.beats
 
 
 def test_compare_refuses_walks_on_different_robots():
@@ -150,15 +153,18 @@ def test_robustness_verdict_yes_partly_no_and_says_what_failed():
     assert metrics.robustness_verdict("x", [win, win]).met is True
     partly = metrics.robustness_verdict("x", [win, closer])
     assert partly.met == "partly" and "1/2 seeds" in partly.text and "not farther" in partly.text
-    assert "not more robots full" not in partly.text
+    assert "fewer robots full" not in partly.text
     no = metrics.robustness_verdict("x", [lose, lose])
-    assert no.met is False and no.text.startswith("no:") and "not more robots full" in no.text
+    assert no.met is False and no.text.startswith("no:") and "fewer robots full" in no.text
 
 
 def test_robustness_results_judge_every_table_run():
     r = metrics.compute(_data(robustness=_all_robustness())).robustness
     assert set(r.verdicts) == set(TABLE_RUNS)
     assert all(v.met is True for v in r.verdicts.values())
+    # the family's constant gait (3 more robots full, twice as far) is the harder bar
+    assert set(r.family_verdicts) == set(TABLE_RUNS)
+    assert all(v.met is False for v in r.family_verdicts.values())
     assert r.count == 10 and r.family == "bioloid"
     worse = metrics.compute(_data(robustness=_all_robustness(table_full=1, base_full=4))).robustness
     assert all(v.met is False for v in worse.verdicts.values())

@@ -70,22 +70,27 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
         "paradigm actions held constant with zero bias on the nominal robot (crossing first, then "
         "phases, then distance), walked on the same robots (bipedq.robustness, as `bipedq evaluate DIR "
         f"--robots {rob.family} --count {rob.count} --one-at-a-time`). {trained} 'Full' is the whole "
-        "episode (300 phases on flat, 100 on the slopes) or, on the seesaw, the board crossed.",
+        "episode (300 phases on flat, 100 on the slopes) or, on the seesaw, the board crossed. The "
+        "last two columns are the stronger baseline: the constant action that does best on 10 of "
+        "the family's selection robots (never the held-out ones), the open-loop gait a builder "
+        "would pick after trying all 16 on a few robots.",
         "",
         "| run | seed | constant action | nominal robot: table | nominal robot: constant "
         "| held-out full: table | held-out full: constant | held-out mean distance: table "
-        "| held-out mean distance: constant |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| held-out mean distance: constant | family's constant action | its full | its mean distance |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n, per_seed in rob.runs.items():
-        for k, (r, c) in enumerate(zip(per_seed, rob.comparisons[n])):
+        for k, (r, c, f) in enumerate(zip(per_seed, rob.comparisons[n], rob.family_comparisons[n])):
             lines.append(f"| {n} | {k} | {r.constant_action} | {_walk(r.nominal_table)} | {_walk(r.nominal_baseline)} "
                          f"| {c.table_full}/{c.count} ({100 * c.table_full / c.count:.0f}%) "
                          f"| {c.baseline_full}/{c.count} ({100 * c.baseline_full / c.count:.0f}%) "
-                         f"| {c.table_mean_m:.2f} m | {c.baseline_mean_m:.2f} m |")
-    lines += ["", "Does the table beat the constant gait on the held-out robots (more robots walking the "
-              "full episode, and farther on average)?", ""]
-    lines += [f"- **{n}**: {v.text}" for n, v in rob.verdicts.items()]
+                         f"| {c.table_mean_m:.2f} m | {c.baseline_mean_m:.2f} m "
+                         f"| {r.held.family_action} | {f.baseline_full}/{f.count} | {f.baseline_mean_m:.2f} m |")
+    lines += ["", "Does the table beat the constant gait on the held-out robots (the full episode on at "
+              "least as many robots, and farther on average)?", ""]
+    lines += [f"- **{n}**: {v.text}; against the family's constant gait, {rob.family_verdicts[n].text}"
+              for n, v in rob.verdicts.items()]
     lines += ["", "### One parameter at a time", "",
               "Each range of the family at its low and at its high end, the robot otherwise nominal: "
               "phases walked by the table (one figure per seed) and by the constant gait.", ""]

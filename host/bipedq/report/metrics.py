@@ -77,7 +77,8 @@ class Comparison:
 
     @property
     def more_full(self) -> bool:
-        return self.table_full > self.baseline_full
+        """At least as many robots walking the full episode (or crossing)."""
+        return self.table_full >= self.baseline_full
 
     @property
     def farther(self) -> bool:
@@ -85,8 +86,10 @@ class Comparison:
 
     @property
     def beats(self) -> bool:
-        """More robots walking the full episode (or crossing), and farther on average."""
-        return self.more_full and self.farther
+        """bipedq.robustness.beats: as many robots walking the full episode (or crossing), and
+        farther on average."""
+        from bipedq.robustness import beats
+        return beats(self.table_full, self.baseline_full, self.table_mean_m, self.baseline_mean_m)
 
 
 def compare(table, baseline) -> Comparison:
@@ -113,7 +116,7 @@ def robustness_verdict(experiment: str, comparisons: list[Comparison]) -> Robust
         f"seed {k}: {c.table_full} vs {c.baseline_full} of {c.count} full, "
         f"{c.table_mean_m:.2f} vs {c.baseline_mean_m:.2f} m"
         + ("" if c.beats else " (" + ", ".join(
-            w for w, bad in (("not more robots full", not c.more_full), ("not farther", not c.farther)) if bad) + ")")
+            w for w, bad in (("fewer robots full", not c.more_full), ("not farther", not c.farther)) if bad) + ")")
         for k, c in enumerate(comparisons))
     met = status(n > 0 and all(won), any(won))
     word = {True: "yes", "partly": "partly", False: "no"}[met]
@@ -167,6 +170,8 @@ class RobustnessResults:
     runs: dict[str, list]                         # experiment -> per seed runs.TableRobustness
     comparisons: dict[str, list[Comparison]]
     verdicts: dict[str, RobustnessVerdict]
+    family_comparisons: dict[str, list[Comparison]]   # against the family's best constant gait
+    family_verdicts: dict[str, RobustnessVerdict]
     sweeps: dict[str, list[SweepRow]]
     sweep_full: dict[str, tuple[list[int], int]]
     max_steps: dict[str, int]
@@ -176,12 +181,14 @@ def robustness_results(data: RunData) -> RobustnessResults | None:
     if not data.robustness or not all(data.robustness.get(n) for n in TABLE_RUNS):
         return None
     comps = {n: [compare(r.held.table, r.held.baseline) for r in rs] for n, rs in data.robustness.items()}
+    family = {n: [compare(r.held.table, r.held.family_baseline) for r in rs] for n, rs in data.robustness.items()}
     sweeps = {n: sweep_rows([r.sweep for r in rs]) for n, rs in data.robustness.items()}
     max_steps = {n: rs[0].held.table.max_steps for n, rs in data.robustness.items()}
     first = data.robustness["flat_caq"][0].held
     return RobustnessResults(
         first.family, first.table.count, first.seed, data.schedule.robots, data.robustness, comps,
-        {n: robustness_verdict(n, c) for n, c in comps.items()}, sweeps,
+        {n: robustness_verdict(n, c) for n, c in comps.items()},
+        family, {n: robustness_verdict(n, c) for n, c in family.items()}, sweeps,
         {n: sweep_full(rows, max_steps[n], len(data.robustness[n])) for n, rows in sweeps.items()},
         max_steps)
 

@@ -28,7 +28,7 @@ KTL_EPISODES = 100
 ROBUSTNESS_ROBOTS = 50
 ROBUSTNESS_FAMILY = "bioloid"
 ROBUSTNESS_SEED = 0
-ROBUSTNESS_VERSION = 1      # bump when what robustness-FAMILY.json holds changes
+ROBUSTNESS_VERSION = 2      # bump when what robustness-FAMILY.json holds changes
 
 
 @dataclass(frozen=True)
@@ -157,10 +157,11 @@ def _robustness_job(args: tuple) -> tuple[str, float]:
     base_nominal = walk(constant_policy(action), common.make_env(terrain), terrain, 0)
     walks = lambda w: {"name": w.name, "max_steps": w.max_steps, "steps": list(map(int, w.steps)),   # noqa: E731
                        "distance_m": list(map(float, w.distance_m)), "crossed": list(map(bool, w.crossed))}
-    data = {"key": key, "constant_action": int(action),
+    data = {"key": key, "constant_action": int(action), "family_action": int(held.family_action),
             "nominal": {"table": _walk_dict(evaluate_table(table, terrain, seed=0)),
                         "baseline": _walk_dict(base_nominal)},
-            "held_out": {"table": walks(held.table), "baseline": walks(held.baseline)},
+            "held_out": {"table": walks(held.table), "baseline": walks(held.baseline),
+                         "family_baseline": walks(held.family_baseline)},
             "one_at_a_time": [dataclasses.asdict(r) for r in sweep]}
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1))
@@ -196,7 +197,8 @@ def load_robustness(path: Path) -> TableRobustness:
     key = d["key"]
     walks = {k: robustness.Walks(**v) for k, v in d["held_out"].items()}
     held = robustness.Robustness(key["terrain"], key["family"], key["seed"], d["constant_action"],
-                                 walks["table"], walks["baseline"])
+                                 walks["table"], walks["baseline"], d["family_action"],
+                                 walks["family_baseline"])
     sweep = [robustness.OneAtATime(**{**r, "value": tuple(r["value"]) if isinstance(r["value"], list)
                                       else r["value"]}) for r in d["one_at_a_time"]]
     return TableRobustness(NominalWalk(**d["nominal"]["table"]), NominalWalk(**d["nominal"]["baseline"]),
