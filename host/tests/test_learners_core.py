@@ -198,6 +198,13 @@ def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):
     assert "no checkpoint" in _cli_error(capsys, ["train", "--resume", "--out", str(tmp_path / "none")])
     assert "not valid TOML" in _cli_error(capsys, ["train", "--config", str(bad / "checkpoint.npz"),
                                                    "--out", str(tmp_path / "y")])
+    assert "no-such-family" in _cli_error(
+        capsys, ["train", "--algo", "daq", "--terrain", "flat", "--episodes", "5", "--robots",
+                 "no-such-family", "--out", str(tmp_path / "z")])
+    family = tmp_path / "fam.toml"
+    family.write_text('name = "f"\n[vary]\n"foot.mass_kg" = { scale = [1.2, 1.1], why = "x" }\n')
+    assert f"{family}: vary.'foot.mass_kg': min 1.2 > max 1.1" in _cli_error(
+        capsys, ["evaluate", str(tmp_path), "--terrain", "flat", "--robots", str(family)])
 
 
 def test_ctrl_c_finishes_the_episode_checkpoints_and_resumes_exactly(tmp_path):

@@ -44,6 +44,8 @@ def run(args) -> int:
     terrain = _terrain(args)
     if args.episodes < 1:
         raise UserError("--episodes must be at least 1")
+    if args.robots:
+        common.load_robot_family(args.robots)       # a bad family file: say so before anything runs
     table = load_table(args.run_dir)
     if args.robots:
         return _run_family(args, table, terrain)
