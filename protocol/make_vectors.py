@@ -339,7 +339,8 @@ def policy_vectors() -> dict:
     return {
         "description": "greedy: Q row (i16) -> argmax, ties to the lowest index. goals: action + bias "
                        "mean (cdeg per element) -> theta = delta_cdeg[action] + Bm (Eq. 3, Eq. 4) -> "
-                       "pose + round_half_away(sum gain*theta * 1024 / 30000), clamped to servo limits.",
+                       f"pose + round_half_away(sum gain*theta * {P.SERVOS_POSITION_COUNTS} / "
+                       f"{P.SERVOS_POSITION_RANGE_CDEG}), clamped to servo limits.",
         "profile_hash": f"0x{P.PROFILE_HASH:08X}", "greedy": greedy, "goals": goals,
     }
 

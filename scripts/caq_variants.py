@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from bipedq_core import profile as P
+from bipedq_core import task
 from bipedq.learners import caq, common, trainer
 from bipedq.learners.common import ELEMENTS, Decision, choose
 
@@ -83,7 +84,7 @@ def train_variant(variant: str, seed: int, episodes: int, out: Path) -> tuple[fl
     learner_class, trainer.CAQ = trainer.CAQ, VARIANTS[variant]
     try:
         cfg = trainer.RunConfig(algo="caq", terrain="flat", episodes=episodes, seed=seed,
-                                hyper={"decay_T": 300.0 * episodes / 2500})
+                                hyper={"decay_T": task.decay_T_for(episodes)})
         trainer.train(cfg, out, progress=False)
     finally:
         trainer.CAQ = learner_class
@@ -101,7 +102,7 @@ def walk_with_bias(table, env, extra_bias, noise_cdeg: float, episodes: int) -> 
         rng = np.random.default_rng(k)
         obs, info = env.reset(seed=1000 + k)
         steps, total = 0, 0.0
-        while steps < common.EPISODE_STEPS["flat"]:
+        while steps < task.EPISODE_STEPS["flat"]:
             _, action = greedy_env_action(table, obs)
             bias = action["bias_cdeg"] + extra_bias + noise_cdeg * rng.standard_normal(ELEMENTS)
             action["bias_cdeg"] = np.clip(bias, -300, 300)

@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 
 from bipedq.learners.trainer import RunConfig, read_log, train
+from bipedq_core.task import decay_T_for
 from sim2d import learnability as LB
 
 
@@ -27,7 +28,7 @@ def train_figures(levers: LB.Levers, algo: str, episodes: int, seed: int,
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = RunConfig(algo=algo, terrain="flat", episodes=episodes, seed=seed,
-                        reward_lambda=reward_lambda, hyper={"decay_T": 300.0 * episodes / 2500})
+                        reward_lambda=reward_lambda, hyper={"decay_T": decay_T_for(episodes)})
         train(cfg, Path(tmp), progress=False, env_factory=env_factory)
         steps = read_log(Path(tmp) / "log.csv")["steps"]
     first, last = float(steps[:50].mean()), float(steps[-50:].mean())

@@ -2,22 +2,25 @@
 four terrains, Gymnasium envs and a virtual Dynamixel robot (docs/sim2d.md).
 
 Importing sim2d registers sim2d/BioloidFlat-v0, BioloidUphill-v0, BioloidDownhill-v0 and
-BioloidSeesaw-v0 (TimeLimit: 300 phases on flat ground, 100 on slopes and the seesaw, as
-in the paper's Sec. IV).
+BioloidSeesaw-v0 (TimeLimit: bipedq_core.task.EPISODE_STEPS, 300 phases on flat ground, 100 on
+slopes and the seesaw, as in the paper's Sec. IV).
 """
 from __future__ import annotations
 
 import gymnasium as gym
 
+from bipedq_core.task import EPISODE_STEPS
+
 from .env import BioloidEnv
 
 __all__ = ["BioloidEnv", "ENV_IDS"]
 
+# terrain -> (registered id, TimeLimit in phases: bipedq_core.task.EPISODE_STEPS).
 ENV_IDS = {
-    "flat": ("sim2d/BioloidFlat-v0", 300),
-    "uphill": ("sim2d/BioloidUphill-v0", 100),
-    "downhill": ("sim2d/BioloidDownhill-v0", 100),
-    "seesaw": ("sim2d/BioloidSeesaw-v0", 100),
+    "flat": ("sim2d/BioloidFlat-v0", EPISODE_STEPS["flat"]),
+    "uphill": ("sim2d/BioloidUphill-v0", EPISODE_STEPS["uphill"]),
+    "downhill": ("sim2d/BioloidDownhill-v0", EPISODE_STEPS["downhill"]),
+    "seesaw": ("sim2d/BioloidSeesaw-v0", EPISODE_STEPS["seesaw"]),
 }
 
 for _terrain, (_id, _steps) in ENV_IDS.items():

@@ -9,13 +9,13 @@ from gymnasium import spaces
 
 from bipedq_core import chain
 from bipedq_core import profile as P
+from bipedq_core import task
 
 from . import terrain as T
 from .gait import GaitTable
 from .model import BipedModel, control_cycle
 from .robot import NOMINAL, RobotParams
 
-FALL_REWARD = -10.0
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
 _CENTRE = P.STATE_GRID_ROWS // 2, P.STATE_GRID_COLS // 2
 BIAS_LIMIT_CDEG = 3000.0
@@ -45,7 +45,7 @@ def in_stable_region(state: int) -> bool:
 def reward_eq9(perception: chain.Perception, phase: int, reward_lambda: float) -> float:
     """Paper Eq. 9: -10 on a fall, 0 in the stable region, else -lambda * |ZMP - ideal| (cm)."""
     if perception.fallen:
-        return FALL_REWARD
+        return task.FALL_REWARD
     if in_stable_region(perception.state):
         return 0.0
     x0, y0 = P.GAIT_IDEAL_ZMP_DMM[phase - 1]
@@ -75,7 +75,8 @@ class BioloidEnv(gym.Env):
     ## Rewards
     Paper Eq. 9 at the end of the phase: -10 on a fall; 0 when the state lies within
     stable_region_half_cells of the centre cell; else -lambda times the distance (cm) of the
-    ZMP from the phase's ideal ZMP (robot profile [gait] ideal_zmp_dmm).
+    ZMP from the phase's ideal ZMP (robot profile [gait] ideal_zmp_dmm). lambda defaults to
+    bipedq_core.task.REWARD_LAMBDA, the learners' (0.1).
 
     ## The robot
     `robot=` (a sim2d.RobotParams) fixes the robot; `robots=` (a sim2d.family.RobotFamily, or
@@ -103,7 +104,7 @@ class BioloidEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, terrain: str = "flat", slope_deg: float | None = None,
-                 reward_lambda: float = 0.3, sensor_noise_mN: float = 0.0,
+                 reward_lambda: float = task.REWARD_LAMBDA, sensor_noise_mN: float = 0.0,
                  render_mode: str | None = None, robot: RobotParams | None = None,
                  robots=None, gait: GaitTable | None = None):
         T.slope_for(terrain, slope_deg)  # validates terrain and slope

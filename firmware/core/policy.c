@@ -2,8 +2,9 @@
 
 #include <stdint.h>
 
-#define COUNTS_PER_300_DEG 1024
-#define CDEG_PER_300_DEG 30000
+/* The AX-12 position scale, from the profile's [servos] (signed: it scales signed offsets). */
+#define SERVO_COUNTS ((int32_t)BQ_SERVOS_POSITION_COUNTS)
+#define SERVO_RANGE_CDEG ((int32_t)BQ_SERVOS_POSITION_RANGE_CDEG)
 
 int32_t bq_div_round(int64_t n, int32_t d)
 {
@@ -106,13 +107,13 @@ void bq_element_angles(uint8_t action, const int16_t bias_mean_cdeg[BQ_TABLE_ELE
  * Cortex-M3) covers every offset the profile's gains can produce; int64 only beyond it. */
 static int32_t servo_counts(int32_t offset_cdeg)
 {
-    const int32_t limit = INT32_MAX / COUNTS_PER_300_DEG / 2 - CDEG_PER_300_DEG;
+    const int32_t limit = INT32_MAX / SERVO_COUNTS / 2 - SERVO_RANGE_CDEG;
     if (offset_cdeg > -limit && offset_cdeg < limit) {
-        const int32_t n = offset_cdeg * COUNTS_PER_300_DEG;
-        const int32_t q = (2 * (n < 0 ? -n : n) + CDEG_PER_300_DEG) / (2 * CDEG_PER_300_DEG);
+        const int32_t n = offset_cdeg * SERVO_COUNTS;
+        const int32_t q = (2 * (n < 0 ? -n : n) + SERVO_RANGE_CDEG) / (2 * SERVO_RANGE_CDEG);
         return n < 0 ? -q : q;
     }
-    return bq_div_round((int64_t)offset_cdeg * COUNTS_PER_300_DEG, CDEG_PER_300_DEG);
+    return bq_div_round((int64_t)offset_cdeg * SERVO_COUNTS, SERVO_RANGE_CDEG);
 }
 
 void bq_goal_positions(const uint16_t pose[BQ_ROBOT_SERVO_COUNT], const int32_t *theta_cdeg,

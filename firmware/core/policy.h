@@ -11,7 +11,8 @@
 #include "hal.h"
 #include "table_format.h"
 
-#define BQ_NO_ACTION 255u
+/* No paradigm action in force (the profile's [actions] no_action). */
+#define BQ_NO_ACTION BQ_ACTIONS_NO_ACTION
 
 /* Where a committed table lies in flash, and its shape. */
 typedef struct {
@@ -39,7 +40,8 @@ BQ_CHECK bq_err_t bq_policy_experience(const bq_table_view_t *t, uint8_t stage, 
 /* Eq. 3 and Eq. 4 with B = Bm: theta_k = delta_theta_k + Bm[k] (cdeg). */
 void bq_element_angles(uint8_t action, const int16_t bias_mean_cdeg[BQ_TABLE_ELEMENTS],
                        int32_t theta_cdeg[BQ_TABLE_ELEMENTS]);
-/* pose[j] + round(sum_i gain[j][i] * theta_i * 1024 / 30000), clamped to the servo's limits.
+/* pose[j] + round(sum_i gain[j][i] * theta_i * BQ_SERVOS_POSITION_COUNTS / BQ_SERVOS_POSITION_RANGE_CDEG),
+ * clamped to the servo's limits.
  * theta NULL = the pose alone (clamped). */
 void bq_goal_positions(const uint16_t pose[BQ_ROBOT_SERVO_COUNT], const int32_t *theta_cdeg,
                        uint16_t goal_position[BQ_ROBOT_SERVO_COUNT]);

@@ -14,6 +14,7 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq.learners import common
+from bipedq_core import task
 
 
 @dataclass
@@ -60,7 +61,7 @@ def constant_policy(action: int):
 
 
 def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = None,
-                   env=None, reward_lambda: float = common.REWARD_LAMBDA, robot=None) -> EvalResult:
+                   env=None, reward_lambda: float = task.REWARD_LAMBDA, robot=None) -> EvalResult:
     """One greedy episode of `table` on `terrain` (max_steps defaults to the terrain's episode
     length: 300 flat, 100 otherwise), on `robot` (a sim2d.RobotParams) or the env's robot."""
     return walk(table_policy(table), env or common.make_env(terrain, reward_lambda), terrain,
@@ -72,7 +73,7 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
     """One episode of `policy` (obs -> (experience, env action)) until a fall, the seesaw
     crossed or max_steps phases."""
     common.check_terrain(terrain)
-    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    max_steps = max_steps or task.EPISODE_STEPS[terrain]
     obs, info = common.reset(env, seed, robot)
     result = EvalResult()
     while result.steps < max_steps:

@@ -15,7 +15,7 @@ from bipedq_core import profile as P
 
 FOOT_NAMES = ("right", "left")
 MODE_NAMES = {m.value: m.name.lower() for m in M.Mode}
-NO_ACTION = 255
+NO_ACTION = P.ACTIONS_NO_ACTION
 
 CSV_FIELDS = (
     ["host_time_s", "cycle", "mode", "phase", "support_foot", "state", "action", "action_name",

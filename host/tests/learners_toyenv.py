@@ -11,12 +11,14 @@ import math
 
 import numpy as np
 
+from bipedq_core import task
+
 DRIFT_CELLS = [(0.0, 0.0), (0.8, 0.3), (0.7, -0.4), (-0.2, 0.2), (-0.8, 0.35), (-0.65, -0.3), (0.2, -0.2)]
 STAGE_DRIFT = [(0.0, 0.9), (0.0, 0.0), (0.0, -0.9)]
 
 
 class ToyEnv:
-    def __init__(self, terrain="flat", reward_lambda=0.3):
+    def __init__(self, terrain="flat", reward_lambda=task.REWARD_LAMBDA):
         self.terrain = terrain
         self.reward_lambda = reward_lambda
         self.np_random = np.random.default_rng(0)
@@ -57,7 +59,7 @@ class ToyEnv:
         if not fallen:
             self.distance += 0.01
         if fallen:
-            reward = -10.0
+            reward = task.FALL_REWARD
         elif max(abs(self.x), abs(self.y)) <= 1.5:
             reward = 0.0
         else:

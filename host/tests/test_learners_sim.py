@@ -9,13 +9,14 @@ from bipedq.cli import main
 from bipedq.evaluate import evaluate_table, load_table
 from bipedq.learners import common
 from bipedq.learners.trainer import RunConfig, read_eval_log, read_log, train
+from bipedq_core import task
 
 pytest.importorskip("sim2d")
 
 # Short schedules: T scaled to the episode count as `bipedq report` does (300 per 2500). 600
 # episodes is about a minute per learner; at 150 the learning is still lost in the exploration.
 FLAT_EPISODES = 600
-FLAT_T = 300.0 * FLAT_EPISODES / 2500
+FLAT_T = task.decay_T_for(FLAT_EPISODES)
 
 
 def _train(out, algo, terrain="flat", episodes=FLAT_EPISODES, seed=0, **kw):
@@ -45,7 +46,7 @@ def test_the_exported_table_is_the_best_greedy_policy_and_walks_the_episode(caq_
     evals = read_eval_log(out / "eval.csv")
     assert list(evals["episode"][:3]) == [0, 25, 50] and evals["episode"][-1] == FLAT_EPISODES
     r = evaluate_table(load_table(out), "flat", seed=0)
-    assert r.steps == evals["steps"][1:].max() == common.EPISODE_STEPS["flat"]
+    assert r.steps == evals["steps"][1:].max() == task.EPISODE_STEPS["flat"]
 
 
 def test_same_seed_same_log(tmp_path):
@@ -59,7 +60,7 @@ def test_evaluate_walks_the_exported_table(caq_flat, capsys):
     table = load_table(out)
     r = evaluate_table(table, "flat", seed=0)
     assert r.steps == len(r.actions) >= 1
-    assert r.fallen == (r.steps < common.EPISODE_STEPS["flat"])
+    assert r.fallen == (r.steps < task.EPISODE_STEPS["flat"])
     again = evaluate_table(table, "flat", seed=0)
     assert again.actions == r.actions and again.distance_m == r.distance_m
     assert main(["evaluate", str(out), "--terrain", "flat"]) == 0

@@ -15,7 +15,7 @@ from bipedq_core import profile as P
 
 RIGHT, LEFT = 0, 1
 FALLEN = P.STATE_FALLEN_STATE
-NO_ACTION = 255
+NO_ACTION = P.ACTIONS_NO_ACTION
 
 
 def div_trunc(n: int, d: int) -> int:
@@ -107,7 +107,7 @@ def goal_positions(pose: Sequence[int], theta_cdeg: Sequence[int]) -> list[int]:
     goals = []
     for j in range(P.ROBOT_SERVO_COUNT):
         offset_cdeg = sum(g * t for g, t in zip(P.SERVOS_ELEMENT_GAIN[j], theta_cdeg))
-        counts = pose[j] + div_round(offset_cdeg * 1024, 30000)
+        counts = pose[j] + div_round(offset_cdeg * P.SERVOS_POSITION_COUNTS, P.SERVOS_POSITION_RANGE_CDEG)
         goals.append(max(P.SERVOS_MIN_COUNT[j], min(P.SERVOS_MAX_COUNT[j], counts)))
     return goals
 

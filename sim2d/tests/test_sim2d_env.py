@@ -7,6 +7,7 @@ from gymnasium.utils.env_checker import check_env
 import sim2d
 from bipedq_core import chain
 from bipedq_core import profile as P
+from bipedq_core import task
 from sim2d.env import BioloidEnv, in_stable_region, reward_eq9
 from sim2d.terrain import SEESAW_FINISH_M
 
@@ -80,6 +81,13 @@ def test_reward_is_eq9():
     off = chain.Perception(0, 0, -300, -400, False)       # 50 mm from the ideal (0, 0)
     assert reward_eq9(off, 2, 0.3) == pytest.approx(-0.3 * 5.0)
     assert reward_eq9(chain.Perception(0, 81, 0, 0, True), 2, 0.3) == -10.0
+
+
+def test_the_registered_envs_reward_with_the_learners_lambda():
+    # bipedq trains with task.REWARD_LAMBDA; gym.make must hand out the same Eq. 9.
+    assert task.REWARD_LAMBDA == 0.1
+    assert gym.make("sim2d/BioloidFlat-v0").unwrapped.reward_lambda == task.REWARD_LAMBDA
+    assert BioloidEnv("seesaw").reward_lambda == task.REWARD_LAMBDA
 
 
 def test_the_open_loop_gait_walks_with_some_constant_actions_and_falls_with_others():

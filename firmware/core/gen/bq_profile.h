@@ -4,7 +4,7 @@
 
 #include <stdint.h>
 
-#define BQ_PROFILE_HASH 0x399A5EC8u
+#define BQ_PROFILE_HASH 0x06B92AA9u
 
 #define BQ_ROBOT_NAME "bioloid-humanoid-a"
 #define BQ_ROBOT_MASS_G 1910u
@@ -25,6 +25,7 @@
 extern const char *const BQ_ELEMENTS_NAMES[7];
 #define BQ_ELEMENTS_PLANES_DIM0 7u
 extern const char *const BQ_ELEMENTS_PLANES[7];
+#define BQ_ACTIONS_NO_ACTION 255u
 #define BQ_ACTIONS_NAMES_DIM0 16u
 extern const char *const BQ_ACTIONS_NAMES[16];
 #define BQ_ACTIONS_DELTA_CDEG_DIM0 16u
@@ -36,6 +37,8 @@ extern const char *const BQ_SERVOS_NAMES[18];
 extern const uint16_t BQ_SERVOS_MIN_COUNT[18];
 #define BQ_SERVOS_MAX_COUNT_DIM0 18u
 extern const uint16_t BQ_SERVOS_MAX_COUNT[18];
+#define BQ_SERVOS_POSITION_COUNTS 1024u
+#define BQ_SERVOS_POSITION_RANGE_CDEG 30000u
 #define BQ_SERVOS_ELEMENT_GAIN_DIM0 18u
 #define BQ_SERVOS_ELEMENT_GAIN_DIM1 7u
 extern const int8_t BQ_SERVOS_ELEMENT_GAIN[18][7];

@@ -31,9 +31,10 @@ def _step(title: str) -> float:
 def train(out: Path, episodes: int, seed: int) -> Path:
     """`bipedq train --algo caq --terrain flat` into out/train; returns the table file."""
     from bipedq.errors import UserError
+    from bipedq_core.task import decay_T_for
 
     run_dir = out / "train"
-    decay_T = 300.0 * episodes / 2500      # exploration fades as over the paper's schedule
+    decay_T = decay_T_for(episodes)      # exploration fades as over the paper's schedule
     cmd = [sys.executable, "-m", "bipedq.cli", "train", "--algo", "caq", "--terrain", "flat",
            "--episodes", str(episodes), "--seed", str(seed), "--set", f"decay_T={decay_T:g}",
            "--out", str(run_dir)]

@@ -16,6 +16,7 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq_core import profile as P
+from bipedq_core.task import EPISODE_STEPS, REWARD_LAMBDA   # shared with sim2d
 
 PHASES = len(P.GAIT_PHASE_CYCLES)          # 7 (paper Fig. 2)
 STATES = P.STATE_STATE_COUNT               # 82 = 9x9 ZMP cells + FALLEN (Fig. 4b)
@@ -23,16 +24,7 @@ ACTIONS = len(P.ACTIONS_DELTA_CDEG)        # 16 paradigm actions (Fig. 6)
 ELEMENTS = len(P.ELEMENTS_NAMES)           # 7 control elements (Fig. 5)
 STAGES = P.SEESAW_STAGE_COUNT              # 3 seesaw stages (Fig. 10)
 
-# Steps (gait phases) per episode: 300 on flat ground, 100 on slopes (paper Sec. IV-C);
-# the seesaw has the slopes' limit, as sim2d's registered TimeLimit.
-EPISODE_STEPS = {"flat": 300, "uphill": 100, "downhill": 100, "seesaw": 100}
 TERRAINS = tuple(EPISODE_STEPS)
-
-# lambda of Eq. 9 (the paper allows [0, 0.5]). Falling must stay worse than walking on with the
-# ZMP at the sole's edge, where sim2d's open-loop gait keeps it (3-6 cm from the centre):
-# surviving forever at distance d is worth -lambda*d/(1-gamma) against -10 for a fall, so
-# lambda < 10*(1-gamma)/d_max = 10*0.1/6 = 0.17. 0.1 leaves a margin: -6 for the worst walk.
-REWARD_LAMBDA = 0.1
 
 
 def check_terrain(terrain: str, allowed: tuple[str, ...] = TERRAINS) -> str:

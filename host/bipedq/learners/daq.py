@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from bipedq_core import task
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
                                     checked_array, choose, q_update, row_max)
 
@@ -20,18 +21,18 @@ class DAQConfig:
     """Learning rate of Eq. 1 (paper Table 1)."""
     gamma: float = 0.9
     """Discount rate of Eq. 1 (paper Table 1)."""
-    decay_T: float = 300.0
+    decay_T: float = task.FULL_DECAY_T
     """T of the exploration rule eps = 1/(1+e^(-E/T)). The paper gives no value. With T = 300 a
     step is random with probability 1-eps = 50% at episode 0, 12% at 600, 3.4% at 1000 and
     0.02% at 2500: exploration fades over the first ~1500 of the paper's 2500 episodes, which
     fits its curves (slopes reach 100 steps near episode 2100, once exploration is rare). Short
-    runs scale it down with their episode count (configs/*.toml, tests)."""
-    q_init: float = -10.0
-    """Initial Q of every entry (Algorithm 1: "arbitrarily"): the value of a fall. Rewards are
-    <= 0, so 0 would be optimistic: every untried entry looks best and the greedy policy keeps
-    turning off a walking gait to try one of 16 x 82 x 7 untried entries (measured on sim2d: 300
-    episodes learn nothing). At -10 an action the robot survived beats one never tried; the
-    exploration rule's random steps do the trying."""
+    runs scale it down with their episode count (task.decay_T_for: configs/*.toml, tests)."""
+    q_init: float = task.FALL_REWARD
+    """Initial Q of every entry (Algorithm 1: "arbitrarily"): the value of a fall
+    (task.FALL_REWARD, -10). Rewards are <= 0, so 0 would be optimistic: every untried entry
+    looks best and the greedy policy keeps turning off a walking gait to try one of 16 x 82 x 7
+    untried entries (measured on sim2d: 300 episodes learn nothing). At -10 an action the robot
+    survived beats one never tried; the exploration rule's random steps do the trying."""
 
 
 class DAQ:

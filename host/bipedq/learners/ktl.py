@@ -21,10 +21,9 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq_core import profile as P
+from bipedq_core import task
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision,
                                     EpisodeDraws, checked_array, choose, q_update, row_max)
-
-FALL_REWARD = -10.0
 
 
 @dataclass
@@ -51,7 +50,7 @@ def ktl_reward(state: int, next_state: int) -> float:
     """Eq. 10: -10 when falling down (the next state is FALLEN), else e^(-c) - 1. An episode
     that ends at the board's far end (crossed) is not a fall."""
     if next_state == P.STATE_FALLEN_STATE:
-        return FALL_REWARD
+        return task.FALL_REWARD
     return math.exp(-cells_moved(state, next_state)) - 1.0
 
 

@@ -29,6 +29,7 @@ from bipedq.learners import common
 from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, KTLConfig, load_experience
+from bipedq_core import task
 
 CHECKPOINT_FORMAT = 1
 LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_steps", "epsilon",
@@ -50,7 +51,7 @@ class RunConfig:
     terrain: str
     episodes: int
     seed: int = 0
-    reward_lambda: float = common.REWARD_LAMBDA
+    reward_lambda: float = task.REWARD_LAMBDA
     max_steps: int | None = None          # None: the terrain's episode length (300 / 100)
     experiences: list[str] = field(default_factory=list)
     hyper: dict = field(default_factory=dict)   # overrides of the learner's config dataclass
@@ -85,7 +86,7 @@ class RunConfig:
 
     @property
     def steps_per_episode(self) -> int:
-        return self.max_steps or common.EPISODE_STEPS[self.terrain]
+        return self.max_steps or task.EPISODE_STEPS[self.terrain]
 
     def result_fields(self) -> dict:
         d = dataclasses.asdict(self)

@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from bipedq.learners.trainer import RunConfig, read_checkpoint, read_eval_log, read_log, train
+from bipedq_core import task
 
-PAPER_EPISODES = 2500
+PAPER_EPISODES = task.PAPER_EPISODES
 KTL_EPISODES = 100
 # The held-out evaluation: ROBUSTNESS_ROBOTS robots of the family (ROBUSTNESS_FAMILY unless the
 # runs were trained over another), drawn from its held-out stream with ROBUSTNESS_SEED.
@@ -43,7 +44,7 @@ class Schedule:
     @property
     def decay_T(self) -> float:
         """Exploration decay scaled with the schedule (300 at the paper's 2500 episodes)."""
-        return 300.0 * self.flat_episodes / PAPER_EPISODES
+        return task.decay_T_for(self.flat_episodes)
 
     @property
     def judged_on(self) -> str:
@@ -304,7 +305,7 @@ def fixed_switches(runs: Path, seed: int) -> list[tuple[int, ...]]:
     crossing = []
     for assign in itertools.product(range(len(exps)), repeat=len(exps)):
         obs, info = env.reset(seed=0)
-        for _ in range(common.EPISODE_STEPS["seesaw"]):
+        for _ in range(task.EPISODE_STEPS["seesaw"]):
             e = exps[assign[int(obs["stage"])]]
             obs, _, ended, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
             if ended:
