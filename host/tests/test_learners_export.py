@@ -9,6 +9,10 @@ import pytest
 from bipedq import tablefile
 from bipedq.cli import main
 from bipedq.evaluate import evaluate_table
+from bipedq.learners.caq import CAQ
+from bipedq.learners.common import Policy
+from bipedq.learners.daq import DAQ
+from bipedq.learners.ktl import KTL, Experience
 from bipedq.learners.trainer import RunConfig, read_checkpoint, train
 from learners_toyenv import toy_factory
 
@@ -33,6 +37,19 @@ def test_export_writes_the_runs_best_policy_with_its_greedy_actions(tmp_path, al
     if algo == "caq":
         assert np.any(table.bias_mean_cdeg[0] != 0)
         assert np.abs(table.bias_mean_cdeg[0] - learned["bias_mean_cdeg"]).max() <= 0.5  # the learner's Bm
+
+
+def test_every_learner_exports_one_policy_with_an_experience_axis():
+    experiences = [Experience.constant(a) for a in (2, 12)]
+    for learner, e, ktl in ((DAQ(), 1, False), (CAQ(), 1, False), (experiences[0], 1, False),
+                            (KTL(experiences), 2, True)):
+        p = learner.policy()
+        assert isinstance(p, Policy) and p.experiences == e
+        assert p.q.shape == (e, 7, 82, 16)
+        assert p.bias_mean_cdeg.shape == p.bias_var.shape == (e, 7, 16, 7)
+        assert (p.ktl_q is not None) == ktl and (not ktl or p.ktl_q.shape == (3, e))
+    with pytest.raises(ValueError, match="bias_var has shape"):
+        Policy(np.zeros((1, 7, 82, 16)), np.zeros((1, 7, 16, 7)), np.zeros((7, 16, 7)))
 
 
 def test_evaluate_follows_the_quantised_table(tmp_path):

@@ -18,7 +18,7 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    checked_array, choose, q_update, row_max)
+                                    Policy, checked_array, choose, q_update, row_max)
 from bipedq.learners.daq import DAQConfig
 
 
@@ -113,9 +113,9 @@ class CAQ:
         self._bv = bv[..., 0].tolist()
         self._spread_cdeg = [[100.0 * math.sqrt(v) for v in row] for row in self._bv]
 
-    def policy_arrays(self):
-        """(q, bias_mean_cdeg, bias_var) for one experience of the table file."""
-        return self.q, self.bias_mean_cdeg, self.bias_var_deg2
+    def policy(self) -> Policy:
+        """The table file's one experience: Q, Bm and Bv (Eqs. 4, 7, 8)."""
+        return Policy.single(self.q, self.bias_mean_cdeg, self.bias_var_deg2)
 
     def hyper(self) -> dict:
         return asdict(self.config)

@@ -143,6 +143,42 @@ def random_index(rng: EpisodeDraws, n: int) -> int:
     return int(rng.random() * n)
 
 
+# ---- what a learner exports ----------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Policy:
+    """A learner's policy as trainer.export_table writes it to table.bin, in floats. E is the
+    number of experiences: 1 for DAQ and CAQ (Policy.single), one per CAQ table for KTL.
+
+    q: [E, 7, 82, 16] Q[experience][phase-1][state][action];
+    bias_mean_cdeg: [E, 7, 16, 7] Bm of Eq. 4 per action and control element (cdeg);
+    bias_var: [E, 7, 16, 7] its variance Bv (deg^2; zeros for DAQ);
+    ktl_q: [3, E] KTL's Q[stage][experience], or None for a single DAQ/CAQ table."""
+    q: np.ndarray
+    bias_mean_cdeg: np.ndarray
+    bias_var: np.ndarray
+    ktl_q: np.ndarray | None = None
+
+    def __post_init__(self):
+        e = np.shape(self.q)[0]
+        shapes = {"q": (e, PHASES, STATES, ACTIONS), "bias_mean_cdeg": (e, PHASES, ACTIONS, ELEMENTS),
+                  "bias_var": (e, PHASES, ACTIONS, ELEMENTS)}
+        if self.ktl_q is not None:
+            shapes["ktl_q"] = (STAGES, e)
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"Policy.{name} has shape {np.shape(getattr(self, name))}, expected {shape}")
+
+    @classmethod
+    def single(cls, q, bias_mean_cdeg, bias_var) -> "Policy":
+        """One experience (DAQ, CAQ): q [7, 82, 16], bias arrays [7, 16, 7]."""
+        return cls(np.asarray(q)[None], np.asarray(bias_mean_cdeg)[None], np.asarray(bias_var)[None])
+
+    @property
+    def experiences(self) -> int:
+        return self.q.shape[0]
+
+
 # ---- the episode loop -----------------------------------------------------------------------
 
 class Learner(Protocol):

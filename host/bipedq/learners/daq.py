@@ -12,7 +12,7 @@ import numpy as np
 
 from bipedq_core import task
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    checked_array, choose, q_update, row_max)
+                                    Policy, checked_array, choose, q_update, row_max)
 
 
 @dataclass
@@ -62,10 +62,10 @@ class DAQ:
     def load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         self.q = checked_array(arrays, "q", self.q.shape)
 
-    def policy_arrays(self):
-        """(q, bias_mean_cdeg, bias_var) for one experience of the table file."""
+    def policy(self) -> Policy:
+        """The table file's one experience: Q with no bias (Eq. 3 alone)."""
         zeros = np.zeros((PHASES, ACTIONS, ELEMENTS))
-        return self.q, zeros, zeros
+        return Policy.single(self.q, zeros, zeros)
 
     def hyper(self) -> dict:
         return asdict(self.config)

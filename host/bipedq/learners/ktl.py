@@ -23,7 +23,7 @@ from bipedq.errors import UserError
 from bipedq_core import profile as P
 from bipedq_core import task
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision,
-                                    EpisodeDraws, checked_array, choose, q_update, row_max)
+                                    EpisodeDraws, Policy, checked_array, choose, q_update, row_max)
 
 
 @dataclass
@@ -73,9 +73,9 @@ class Experience:
                    np.zeros((PHASES, ACTIONS, ELEMENTS), dtype=np.int64), np.zeros((PHASES, ACTIONS, ELEMENTS)),
                    np.full((PHASES, STATES), action, dtype=np.int64))
 
-    def policy_arrays(self):
-        """(q, bias_mean_cdeg, bias_var): written by trainer.export_table as a single table."""
-        return self.q, self.bias_mean_cdeg.astype(float), self.bias_var
+    def policy(self) -> Policy:
+        """This experience alone, as trainer.export_table writes a single table."""
+        return Policy.single(self.q, self.bias_mean_cdeg.astype(float), self.bias_var)
 
     def env_action(self, phase: int, state: int) -> dict:
         """What this experience does in (phase, state), as the firmware runs its table: the
@@ -137,12 +137,12 @@ class KTL:
     def load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         self.ktl_q = checked_array(arrays, "ktl_q", self.ktl_q.shape)
 
-    def policy_arrays(self):
-        """(q[E], bias_mean[E], bias_var[E], ktl_q) for the KTL table file."""
+    def policy(self) -> Policy:
+        """The KTL table file: every experience's Q, Bm and Bv, and KTL's Q over them."""
         q = np.stack([e.q for e in self.experiences])
         bm = np.stack([e.bias_mean_cdeg for e in self.experiences]).astype(float)
         bv = np.stack([e.bias_var for e in self.experiences])
-        return q, bm, bv, self.ktl_q
+        return Policy(q, bm, bv, self.ktl_q)
 
     def hyper(self) -> dict:
         return asdict(self.config)

@@ -212,20 +212,19 @@ def _separate_greedy(q: np.ndarray, margin: float) -> np.ndarray:
 
 
 def export_table(path: Path, learner, generation: int) -> None:
-    """Write the learner's policy as DIR/table.bin (atomic, via bipedq.tablefile) so that the
-    quantised table's greedy actions are the learner's."""
+    """Write the learner's policy (learner.policy(): a common.Policy; a learner or a
+    ktl.Experience) as DIR/table.bin (atomic, via bipedq.tablefile) so that the quantised
+    table's greedy actions are the learner's."""
     from bipedq import tablefile
-    arrays = learner.policy_arrays()
-    q, bm, bv = arrays[:3]
-    ktl_q = arrays[3] if len(arrays) > 3 else None
-    if q.ndim == 3:
-        q, bm, bv = q[None], bm[None], bv[None]
+    policy: common.Policy = learner.policy()
+    q, ktl_q = policy.q, policy.ktl_q
     values = q.ravel() if ktl_q is None else np.concatenate([q.ravel(), ktl_q.ravel()])
     lsb = 2.0 ** -tablefile.fraction_bits(values)        # the resolution encode_table will use
     for attempt in range(4):
         margin = 2.0 * lsb * (4 ** attempt)   # separating may widen the range and cost a bit
         table = tablefile.PolicyTable(
-            q=_separate_greedy(q, margin), bias_mean_cdeg=bm, bias_var=bv,
+            q=_separate_greedy(q, margin), bias_mean_cdeg=policy.bias_mean_cdeg,
+            bias_var=policy.bias_var,
             ktl_q=None if ktl_q is None else _separate_greedy(ktl_q, margin),
             generation=max(1, generation))
         try:
