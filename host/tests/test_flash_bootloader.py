@@ -4,6 +4,11 @@ The simulator plays the board's side of the dialogue in docs/hardware.md: the ru
 application until the user "presses reset" (after a few '#'), then the bootloader banner,
 `L` -> ready, the raw image until the line goes idle, success + checksum, `GO` -> run.
 Each misbehaviour a real board shows has a switch, and each must give its own error.
+
+No test sleeps to let the simulator catch up: it sets an event when it has the whole image
+(`loaded`) and when it runs it (`running`), and the tests wait for (or check) those. The timeouts given to
+flash are short only where the error under test is that timeout running out; the others are
+generous safety limits, not speed figures.
 """
 from __future__ import annotations
 
@@ -17,6 +22,10 @@ import pytest
 
 from bipedq import flash
 from bipedq.cli import main
+
+SAFETY_S = 30.0  # a limit on waits that should end at once: it only bounds a hung test
+# The timeouts that end the dialogue when the error under test is that one running out.
+RUNS_OUT = {"enter": 0.6, "ready": 0.5, "done": 0.8}
 
 
 def cm530_image(n_bytes: int = 3000) -> bytes:
@@ -38,9 +47,14 @@ class SimBootloader(threading.Thread):
         self.board, self.behaviour = board, behaviour
         self.hashes_before_reset = hashes_before_reset
         self.received = bytearray()
-        self.ran = False
+        self.loaded = threading.Event()   # success reported: `received` is the whole image
+        self.running = threading.Event()  # GO received: the application runs
         self.stop = False
         self.start()
+
+    @property
+    def ran(self) -> bool:
+        return self.running.is_set()
 
     def say(self, text: bytes) -> None:
         os.write(self.master, text)
@@ -85,12 +99,13 @@ class SimBootloader(threading.Thread):
                     got = bytes(self.received)
                     if b == "corrupt":
                         got = got[:-1] + bytes([got[-1] ^ 0x40])
+                    self.loaded.set()
                     self.say(b"\r\nSuccess. Checksum: %02X\r\n" % flash.image_checksum(got))
                     state = "done"
             elif state == "done":
                 line += data
                 if b"GO" in line:
-                    self.ran = True
+                    self.running.set()
                     self.say(b"\r\nGO\r\n")
                     state = "run"
 
@@ -121,12 +136,11 @@ def test_flash_loads_the_whole_image_and_runs_it(make_sim):
     import serial
     port = serial.serial_for_url(sim.path, baudrate=57600, timeout=0.02)
     try:
-        result = flash.flash_image(port, image, enter_timeout_s=5, progress=lambda s, t: seen.append((s, t)))
+        result = flash.flash_image(port, image, enter_timeout_s=SAFETY_S, progress=lambda s, t: seen.append((s, t)))
     finally:
         port.close()
-    time.sleep(0.2)
+    assert sim.running.wait(SAFETY_S), "the simulated board never got GO"
     assert bytes(sim.received) == image
-    assert sim.ran
     assert result.checksum == flash.image_checksum(image)
     assert "CM-530" in result.banner
     assert seen[-1] == (len(image), len(image))
@@ -136,28 +150,29 @@ def test_cli_flashes_a_file_on_a_pty(make_sim, tmp_path, capsys):
     sim = make_sim()
     path = tmp_path / "firmware.bin"
     path.write_bytes(cm530_image(1000))
-    assert main(["flash", "--port", sim.path, str(path), "--wait", "5"]) == 0
+    assert main(["flash", "--port", sim.path, str(path), "--wait", str(SAFETY_S)]) == 0
     assert "flashed 1000 bytes" in capsys.readouterr().out
+    assert sim.loaded.is_set()
     assert bytes(sim.received) == path.read_bytes()
 
 
-@pytest.mark.parametrize("behaviour, board, error, words", [
-    ("silent", "CM-530", flash.NoAnswer, "no answer"),
-    ("app_only", "CM-530", flash.NotBootloader, "not the ROBOTIS bootloader"),
-    ("echo_only", "CM-530", flash.NotBootloader, "only echoed"),
-    ("ok", "CM-510", flash.WrongBoard, "CM-510"),
-    ("no_ready", "CM-530", flash.LoadRefused, "load command"),
-    ("no_completion", "CM-530", flash.NoCompletion, "did not report success"),
-    ("corrupt", "CM-530", flash.ChecksumMismatch, "checksum"),
+@pytest.mark.parametrize("behaviour, board, error, words, runs_out", [
+    ("silent", "CM-530", flash.NoAnswer, "no answer", "enter"),
+    ("app_only", "CM-530", flash.NotBootloader, "not the ROBOTIS bootloader", "enter"),
+    ("echo_only", "CM-530", flash.NotBootloader, "only echoed", "enter"),
+    ("ok", "CM-510", flash.WrongBoard, "CM-510", None),
+    ("no_ready", "CM-530", flash.LoadRefused, "load command", "ready"),
+    ("no_completion", "CM-530", flash.NoCompletion, "did not report success", "done"),
+    ("corrupt", "CM-530", flash.ChecksumMismatch, "checksum", None),
 ])
-def test_each_failure_has_its_own_error(make_sim, behaviour, board, error, words):
+def test_each_failure_has_its_own_error(make_sim, behaviour, board, error, words, runs_out):
     import serial
     sim = make_sim(behaviour=behaviour, board=board)
+    timeouts = {f"{stage}_timeout_s": RUNS_OUT[stage] if stage == runs_out else SAFETY_S for stage in RUNS_OUT}
     port = serial.serial_for_url(sim.path, baudrate=57600, timeout=0.02)
     try:
         with pytest.raises(error, match=words):
-            flash.flash_image(port, cm530_image(600), enter_timeout_s=0.6, ready_timeout_s=0.5,
-                              done_timeout_s=0.8)
+            flash.flash_image(port, cm530_image(600), **timeouts)
     finally:
         port.close()
     assert not sim.ran
@@ -188,7 +203,7 @@ def test_short_write_is_reported(make_sim):
     port = ShortPort(serial.serial_for_url(sim.path, baudrate=57600, timeout=0.02), limit=900)
     try:
         with pytest.raises(flash.ShortWrite, match="partial image"):
-            flash.flash_image(port, cm530_image(3000), enter_timeout_s=5)
+            flash.flash_image(port, cm530_image(3000), enter_timeout_s=SAFETY_S)
     finally:
         port.inner.close()
 
@@ -221,6 +236,6 @@ def test_an_elf_is_turned_into_its_raw_image(make_sim, tmp_path):
     sim = make_sim()
     image = flash.elf_to_binary(elf)
     flash.check_image(image)  # a real CM-530 build passes the vector-table checks
-    assert flash.flash_file(sim.path, elf, enter_timeout_s=5, done_timeout_s=5 + len(image) / 4000).image_bytes == len(image)
-    time.sleep(0.2)
+    assert flash.flash_file(sim.path, elf, enter_timeout_s=SAFETY_S, done_timeout_s=SAFETY_S).image_bytes == len(image)
+    assert sim.running.wait(SAFETY_S), "the simulated board never got GO"
     assert bytes(sim.received) == image

@@ -8,11 +8,13 @@ for the lost ones (selective repeat). The chunk (and read) size adapts to the li
 so a noisy link gets the table through in small frames and a clean one keeps full ones.
 
 Both run over a RobotLink's requests (client.py); RobotLink.upload_table and read_table are
-the entry points callers use.
+the entry points callers use. upload_table() here also takes `on_stage`, a test hook (see
+UPLOAD_STAGES) that lets a power-loss test cut the power at a named point of an upload.
 """
 from __future__ import annotations
 
 import collections
+import contextlib
 import time
 import zlib
 from dataclasses import dataclass
@@ -88,12 +90,25 @@ def transfer_time_limit_s(nbytes: int) -> float:
     return TRANSFER_GRACE_S + nbytes / MIN_GOODPUT_BPS
 
 
+# The points of an upload that upload_table(on_stage=...) reports, in order:
+UPLOAD_STAGES = (
+    "chunks_done",  # every chunk acknowledged; the read-back of the pending slot comes next
+    "verified",     # the read-back equals the table; TABLE_COMMIT comes next
+    "commit_sent",  # a TABLE_COMMIT has been written to the link, its answer not yet read (once a try)
+)
+
+
 # ---- upload ----------------------------------------------------------------------------------
 
 def upload_table(link: RobotLink, table: bytes, generation: int | None = None, window: int | None = None,
                  progress: Callable[[int, int], None] | None = None,
-                 time_limit_s: float | None = None) -> M.TableAck:
-    """RobotLink.upload_table: upload, verify by read-back and commit; returns the commit's ack."""
+                 time_limit_s: float | None = None,
+                 on_stage: Callable[[str], None] | None = None) -> M.TableAck:
+    """RobotLink.upload_table: upload, verify by read-back and commit; returns the commit's ack.
+
+    on_stage(name), when given, is called in the uploading thread at each of UPLOAD_STAGES as
+    it is reached; it may block, or raise to abandon the upload right there. It changes nothing
+    else: the same frames go on the wire with or without it."""
     table = bytes(table)
     info = link.info or link.hello()
     generation = table_generation(table) if generation is None else generation
@@ -106,9 +121,13 @@ def upload_table(link: RobotLink, table: bytes, generation: int | None = None, w
         ack = link._table_ack(M.TableBegin(table_id=POLICY_TABLE_ID, length=len(table), crc32=crc,
                                            generation=generation))
         _send_chunks(link, table, ack.next_offset, window, progress, deadline)
+        if on_stage:
+            on_stage("chunks_done")
         wrong_at = _verify_pending(link, table, window, deadline)
         if wrong_at is None:
-            return _commit(link, crc, generation)
+            if on_stage:
+                on_stage("verified")
+            return _commit(link, crc, generation, on_stage)
         link.abort_table()  # the slot cannot be rewritten in place: the next BEGIN starts afresh
     raise LinkError(f"read-back of the uploaded table differs from the file at byte {wrong_at} "
                     f"{WRONG_SLOT_RESTARTS + 1} times; not committing (transfer aborted)")
@@ -203,12 +222,14 @@ def _verify_pending(link: RobotLink, table: bytes, window: int, deadline: _Deadl
     return None if written == table else _differing_span(written, table)[0]
 
 
-def _commit(link: RobotLink, crc: int, generation: int) -> M.TableAck:
+def _commit(link: RobotLink, crc: int, generation: int,
+            on_stage: Callable[[str], None] | None = None) -> M.TableAck:
     """COMMIT; when its ack was lost and a retry finds no transfer open, the first one
     went through exactly when the committed generation is ours."""
     msg = M.TableCommit(table_id=POLICY_TABLE_ID, crc32=crc)
     for attempt, try_s in link._tries(link.timeout_s):
-        ack = link._request_once(msg, M.TableAck, try_s)
+        with _after_write(link, on_stage, "commit_sent"):
+            ack = link._request_once(msg, M.TableAck, try_s)
         if ack is None:
             continue
         if ack.status == M.Err.BUSY:
@@ -222,6 +243,26 @@ def _commit(link: RobotLink, crc: int, generation: int) -> M.TableAck:
                              f"(generation in force {ack.active_generation})", ack.status, ack.next_offset)
         return ack
     raise LinkError(f"no answer to TABLE_COMMIT within {(link.retries + 1) * link.timeout_s:g} s")
+
+
+@contextlib.contextmanager
+def _after_write(link: RobotLink, on_stage: Callable[[str], None] | None, stage: str) -> Iterator[None]:
+    """Within it, on_stage(stage) follows each frame the link writes (between a request's
+    send and the wait for its answer); without on_stage, nothing changes."""
+    if on_stage is None:
+        yield
+        return
+    write = link._write
+
+    def write_then_report(data: bytes) -> None:
+        write(data)
+        on_stage(stage)
+
+    link._write = write_then_report  # shadows the method on this instance only
+    try:
+        yield
+    finally:
+        del link._write
 
 
 def _differing_span(a: bytes, b: bytes) -> tuple[int, int]:
