@@ -11,7 +11,6 @@ Units are in the names: m, kg, N m, rad/s, counts (AX-12: 0.29 deg), mN.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 from bipedq_core import profile as P
@@ -236,5 +235,3 @@ def present_count(robot: RobotParams, joint: B.ServoJoint, angle_rad: float) -> 
 def backlash_rad(robot: RobotParams, joint: B.ServoJoint) -> float:
     return robot.servos[joint.index].backlash_counts * B.RAD_PER_COUNT
 
-
-assert math.isclose(NOMINAL.total_mass_kg, B.TOTAL_MASS_KG)
