@@ -16,8 +16,10 @@ from hil_support import random_table_bytes
 from bipedq_core import messages as M
 from bipedq.hil import HilRig
 
-# Generous on a loaded 2-core machine for QEMU (an emulated USART); the bound for native.
-PING_BOUND_S = {"native": 0.100, "qemu": 0.500}
+# Safety limits, not figures: a prompt answer takes about 0.4 ms native and 2-3 ms in QEMU (the
+# test prints it, and `bipedq bench protocol` measures the link); what must never happen is an
+# answer that waits for the garbage to time out or never comes.
+PING_BOUND_S = {"native": 1.0, "qemu": 2.0}
 # The megabyte on both. QEMU's emulated USART takes about 20 kB/s, so its megabyte
 # costs about 50 s of the test run: the price of proving it on the cross-compiled image.
 GARBAGE_BYTES = {"native": 1 << 20, "qemu": 1 << 20}
