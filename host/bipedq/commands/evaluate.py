@@ -93,6 +93,6 @@ def _run_family(args, table, terrain: str) -> int:
         action, rows = robustness.one_at_a_time(table, terrain, args.robots, args.max_steps)
         print(f"one parameter at a time (nominal robot otherwise), phases walked: table | constant action {action}")
         for r in rows:
-            value = r.value if not isinstance(r.value, tuple) else f"{r.value[0]}.. (each)"
-            print(f"  {r.path:<28} {r.end:<4} {str(value):<14} {r.table_steps:>4} | {r.baseline_steps:>4}")
+            value = f"{r.value[0]:.4g} each" if isinstance(r.value, tuple) else f"{r.value:.4g}"
+            print(f"  {r.path:<28} {r.end:<4} {value:<14} {r.table_steps:>4} | {r.baseline_steps:>4}")
     return 0
