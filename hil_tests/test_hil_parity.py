@@ -1,8 +1,11 @@
 """Parity in closed loop: the real firmware walking the virtual robot takes the same action as the
-pure-Python evaluation of the same table, phase after phase, and gets as far.
+pure-Python evaluation of the same table, phase after phase, and gets exactly as far.
 
-Lock-step (one SYNC_WRITE = one control period of simulation) makes both see the same forces,
-so 100% agreement is expected; the issue asks for >= 99.9% and the distance within 5%."""
+Lock-step (one SYNC_WRITE = one control period of simulation) makes the firmware's walk the
+Python evaluation's, bit for bit: the same actions (and experiences), the same number of phases,
+and the same distance. Neither distance is rounded (the virtual robot's model.distance_m comes
+back through a pipe as the float it is; bipedq evaluate keeps env info's float), so they are
+compared with ==; only the printed line rounds them."""
 from __future__ import annotations
 
 import pytest
@@ -28,12 +31,12 @@ def test_hil_walk_takes_the_python_evaluations_actions(kind, steps, period_ms, t
     assert hil.steps > 0, "the firmware never started a gait phase"
     assert hil.missed_frames == 0, "telemetry frames were lost on a lossless link"
     first_diff = next((i for i, (a, b) in enumerate(zip(hil.actions, py.actions)) if a != b), None)
-    assert cmp.action_agreement >= 0.999, (
+    assert hil.actions == py.actions, (
         f"actions differ from phase {first_diff}: HIL {hil.actions[first_diff:first_diff + 5]} vs "
         f"Python {py.actions[first_diff:first_diff + 5]}")
     assert hil.steps == py.steps
     assert hil.fallen == py.fallen
-    assert cmp.distance_error <= 0.05, f"distance {hil.distance_m:.4f} m vs {py.distance_m:.4f} m"
+    assert hil.distance_m == py.distance_m, f"distance {hil.distance_m!r} m vs {py.distance_m!r} m"
 
 
 @pytest.mark.parametrize("kind, period_ms", [("native", 2), ("qemu", None)])
@@ -48,6 +51,6 @@ def test_hil_ktl_table_crosses_the_seesaw_as_the_python_evaluation_does(kind, pe
           f"Python {py.distance_m:.4f} m")
     assert py.crossed and not py.fallen
     assert hil.steps == py.steps and not hil.fallen
-    assert cmp.action_agreement >= 0.999 and hil.experiences == py.experiences
+    assert hil.actions == py.actions and hil.experiences == py.experiences
     assert len(set(hil.experiences)) > 1, "KTL's table never switched experience"
-    assert cmp.distance_error <= 0.05, f"distance {hil.distance_m:.4f} m vs {py.distance_m:.4f} m"
+    assert hil.distance_m == py.distance_m, f"distance {hil.distance_m!r} m vs {py.distance_m!r} m"

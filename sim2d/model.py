@@ -16,6 +16,9 @@ Foot sensors: each contact's normal force is split between the sole's two edges 
 rule (a rigid sole on two load cells); the lateral plane gives each foot's load and its -x/+x
 split, the sagittal plane the toe/heel split; the four corner forces are their products, so
 Eq. 2 on them returns both planes' centre of pressure.
+
+Stepping and batch reads go through sim2d.pymunk_batch (the one module that touches pymunk's
+private names); sim2d.hotpath runs a control period in C when it can, bit-identical.
 """
 from __future__ import annotations
 
@@ -24,13 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
-import pymunk.batch as batch
-from pymunk._chipmunk_cffi import ffi as _ffi, lib as _cffi_lib
 
 from bipedq_core import profile as P
 
-from . import _accel
 from . import body as B
+from . import hotpath
+from . import pymunk_batch as PB
 from . import terrain as T
 from .robot import (NOMINAL, Link, RobotParams, backlash_rad, joint_angle_rad, present_count,
                     servo_error_left_per_s)
@@ -52,32 +54,18 @@ SOLE_ARC_VERTICES = 11
 JOINT_ERROR_LEFT_PER_S = 1e-9    # pivots: correct a displaced anchor within ~50 ms
 RIGHT, LEFT = 0, 1
 SIDES = ("r", "l")
-_ARB_FIELDS = (batch.ArbiterFields.BODY_A_ID | batch.ArbiterFields.BODY_B_ID
-               | batch.ArbiterFields.TOTAL_IMPULSE | batch.ArbiterFields.NORMAL
-               | batch.ArbiterFields.CONTACT_COUNT
-               | batch.ArbiterFields.POINT_A_1 | batch.ArbiterFields.POINT_B_1
-               | batch.ArbiterFields.POINT_A_2 | batch.ArbiterFields.POINT_B_2)
-_ARB_STRIDE = batch.get_arbiter_layout(_ARB_FIELDS).float_stride
-_ARB_INT_STRIDE = batch.get_arbiter_layout(_ARB_FIELDS).int_stride  # body a, body b, count
-_BODY_FIELDS = batch.BodyFields.ANGLE | batch.BodyFields.POSITION
-_cp_space_step = _cffi_lib.cpSpaceStep
-_set_anchor_a = _cffi_lib.cpPivotJointSetAnchorA
-# pymunk.batch's C iterators, called without its per-call Python wrapper (hot path)
-_BODY_ITER = _ffi.addressof(_cffi_lib, "pmSpaceBodyGetIteratorFuncBatched")
-_ARB_ITER = _ffi.addressof(_cffi_lib, "pmSpaceArbiterIteratorFuncBatched")
-
-
-_ACCEL = _accel.load()  # the C sensor pipeline, or None: pure Python, same results
 _CDEG_PER_RAD = 18000.0 / math.pi
+_ARB_STRIDE, _ARB_INT_STRIDE = PB.ARBITER_FLOAT_STRIDE, PB.ARBITER_INT_STRIDE
 
-
-def _batched_data(fields, buf: batch.Buffer):
-    data = _ffi.new("pmBatchedData *")
-    data.fields = fields.value
-    data.floatArray = buf._float_arr
-    data.intArray = buf._int_arr
-    return data
-
+# Servo indices (0-based, ID = index + 1) of the joints the forward kinematics walks through.
+_SERVO = P.SERVOS_NAMES.index
+SHOULDER_PITCH_R, SHOULDER_PITCH_L = _SERVO("shoulder_pitch_r"), _SERVO("shoulder_pitch_l")
+SHOULDER_ROLL_R, SHOULDER_ROLL_L = _SERVO("shoulder_roll_r"), _SERVO("shoulder_roll_l")
+HIP_ROLL_R, HIP_ROLL_L = _SERVO("hip_roll_r"), _SERVO("hip_roll_l")
+HIP_PITCH_R, HIP_PITCH_L = _SERVO("hip_pitch_r"), _SERVO("hip_pitch_l")
+KNEE_R, KNEE_L = _SERVO("knee_r"), _SERVO("knee_l")
+ANKLE_PITCH_R, ANKLE_PITCH_L = _SERVO("ankle_pitch_r"), _SERVO("ankle_pitch_l")
+ANKLE_ROLL_R, ANKLE_ROLL_L = _SERVO("ankle_roll_r"), _SERVO("ankle_roll_l")
 
 _UNMODELLED_COUNTS_PER_PERIOD = B.SERVO_MAX_SPEED_RAD_S * CONTROL_PERIOD_S / B.RAD_PER_COUNT
 _JOINT_OF_SERVO = {j.index: j for j in B.SERVO_JOINTS}
@@ -118,7 +106,7 @@ class Plane:
         self.feet: tuple[pymunk.Body, pymunk.Body] | None = None
         self.bones: list = []  # (body, local start, local end, width m): for drawing only
         self.sole_half_m = 0.0
-        self._buf = batch.Buffer()
+        self.batched: PB.BatchedSpace | None = None  # by finish()
 
     def link(self, name, link: Link, width, angle, origin, cog_sign=+1.0, collide=False,
              com_across_m: float = 0.0):
@@ -219,18 +207,14 @@ class Plane:
 
     def read_state(self) -> None:
         """Fetch every body's angle and position in one batch call (after a step)."""
-        fa = self._body_buf._float_arr
-        fa.num = 0
-        self._body_buf._int_arr.num = 0
-        _cffi_lib.cpSpaceEachBody(self._ptr, _BODY_ITER, self._body_data)
+        self.batched.read_bodies()
         self._state = None
 
     @property
     def state(self) -> list[float]:
         """[angle, x, y] per body, as of the last read (unpacked on first use)."""
         if self._state is None:
-            fa = self._body_buf._float_arr
-            self._state = _ffi.unpack(fa.arr, fa.num)
+            self._state = self.batched.body_floats()
         return self._state
 
     def pose_of(self, body: str) -> tuple[float, float, float]:
@@ -238,19 +222,10 @@ class Plane:
         s = self.state
         return s[k], s[k + 1], s[k + 2]
 
-    def read_arbiters(self):
-        """Fill the arbiter buffers from the last step: (float array, int array)."""
-        fa, ia = self._buf._float_arr, self._buf._int_arr
-        fa.num = ia.num = 0
-        _cffi_lib.cpSpaceEachCachedArbiter(self._ptr, _ARB_ITER, self._arb_data)
-        return fa, ia
-
     def sole_loads(self) -> tuple[list[float], list[float]]:
         """Per foot (right, left): normal load (N) and the part of it on the +x edge (N),
         from the last physics step's contact impulses. read_state() must be current."""
-        fa, ia = self.read_arbiters()
-        ints = _ffi.unpack(ia.arr, ia.num)
-        floats = _ffi.unpack(fa.arr, fa.num)
+        ints, floats = self.batched.read_arbiters()
         st = self.state
         half = self.sole_half_m
         inv_span = 1.0 / (2 * half)
@@ -289,23 +264,17 @@ class Plane:
         return load, plus
 
     def finish(self) -> None:
+        """The plane is built: from here on it is stepped and read in batches."""
         self._foot_id_pair = (self.feet[RIGHT].id, self.feet[LEFT].id)
-        self._body_buf = batch.Buffer()
-        self._body_data = _batched_data(_BODY_FIELDS, self._body_buf)
-        self._arb_data = _batched_data(_ARB_FIELDS, self._buf)
-        self.space.step(PHYSICS_DT_S * 0)  # validates the bodies once; later steps go raw
-        self._ptr = self.space._space
+        self.batched = PB.BatchedSpace(self.space)
         # batch rows follow the space's body order: map names to rows through the ids
-        self._body_buf.clear()
-        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, self._body_buf)
-        order = list(memoryview(self._body_buf.int_buf()).cast("P"))
+        order = self.batched.body_ids()
         self._row = {name: order.index(b.id) for name, b in self.bodies.items()}
         self._foot_rows = (3 * self._row["foot_r"], 3 * self._row["foot_l"])
         self.read_state()
 
     def step(self, dt: float) -> None:
-        # Space.step without its Python bookkeeping: nothing is added or removed mid-run.
-        _cp_space_step(self._ptr, dt)
+        self.batched.step(dt)
 
 
 class BipedModel:
@@ -335,7 +304,7 @@ class BipedModel:
         self._build_sagittal(pose)
         self._build_lateral(pose)
         self._registers = None
-        self._c = _CHotPath(self) if accelerated and _ACCEL is not None else None
+        self._c = self._c_hot_path() if accelerated and hotpath.AVAILABLE else None
         # One control period of contact before anyone looks, so the foot boards serve a
         # standing robot's forces from the first read (the firmware reads before it writes).
         self.step_control_period()
@@ -360,22 +329,22 @@ class BipedModel:
         q = lambda i: self._q(i, pose)  # noqa: E731
         # right leg up from the foot: q = child - parent
         foot_r = foot_angle
-        shank_r = foot_r + q(14)
-        thigh_r = shank_r - q(12)
-        torso = thigh_r - q(10)
+        shank_r = foot_r + q(ANKLE_PITCH_R)
+        thigh_r = shank_r - q(KNEE_R)
+        torso = thigh_r - q(HIP_PITCH_R)
         knee_r = _add(ankle, _rot(shank_r, 0, r.shank.length_m))
         hip = _add(knee_r, _rot(thigh_r, 0, r.thigh.length_m))
         # left leg down from the hip
-        thigh_l = torso + q(11)
-        shank_l = thigh_l + q(13)
-        foot_l = shank_l - q(15)
+        thigh_l = torso + q(HIP_PITCH_L)
+        shank_l = thigh_l + q(KNEE_L)
+        foot_l = shank_l - q(ANKLE_PITCH_L)
         knee_l = _sub(hip, _rot(thigh_l, 0, r.thigh.length_m))
         ankle_l = _sub(knee_l, _rot(shank_l, 0, r.shank.length_m))
         shoulder = _add(hip, _rot(torso, 0, B.SHOULDER_ABOVE_HIP_M))
         pl.link("torso", r.torso, B.TORSO_DEPTH_M, torso, hip, collide=True,
                 com_across_m=r.torso_com_forward_m)
-        pl.link("arm_r", r.arm, 0.03, torso + q(0), shoulder, -1)
-        pl.link("arm_l", r.arm, 0.03, torso + q(1), shoulder, -1)
+        pl.link("arm_r", r.arm, 0.03, torso + q(SHOULDER_PITCH_R), shoulder, -1)
+        pl.link("arm_l", r.arm, 0.03, torso + q(SHOULDER_PITCH_L), shoulder, -1)
         pl.link("thigh_r", r.thigh, 0.035, thigh_r, knee_r)
         pl.link("shank_r", r.shank, 0.035, shank_r, ankle)
         pl.link("thigh_l", r.thigh, 0.035, thigh_l, knee_l)
@@ -416,19 +385,20 @@ class BipedModel:
         lengths = [self.leg_length_m(RIGHT), self.leg_length_m(LEFT)]
         ankle_r = (-B.HIP_HALF_WIDTH_M, r.foot.length_m)
         foot_r = 0.0
-        leg_r = foot_r + q(16)
-        torso = leg_r - q(8)
+        leg_r = foot_r + q(ANKLE_ROLL_R)
+        torso = leg_r - q(HIP_ROLL_R)
         hip_r = _add(ankle_r, _rot(leg_r, 0, lengths[RIGHT]))
         centre = _sub(hip_r, _rot(torso, -B.HIP_HALF_WIDTH_M, 0))
         hip_l = _add(centre, _rot(torso, B.HIP_HALF_WIDTH_M, 0))
-        leg_l = torso + q(9)
+        leg_l = torso + q(HIP_ROLL_L)
         ankle_l = _sub(hip_l, _rot(leg_l, 0, lengths[LEFT]))
-        foot_l = leg_l - q(17)
+        foot_l = leg_l - q(ANKLE_ROLL_L)
         pl.link("torso", r.torso, B.TORSO_WIDTH_M, torso, centre, collide=True,
                 com_across_m=r.torso_com_left_m)
         for s, sx in (("r", -1), ("l", +1)):
             shoulder = _add(centre, _rot(torso, sx * B.SHOULDER_HALF_WIDTH_M, B.SHOULDER_ABOVE_HIP_M))
-            pl.link(f"arm_{s}", r.arm, 0.03, torso + q(2 if s == "r" else 3), shoulder, -1)
+            roll = q(SHOULDER_ROLL_R if s == "r" else SHOULDER_ROLL_L)
+            pl.link(f"arm_{s}", r.arm, 0.03, torso + roll, shoulder, -1)
         leg_kg = r.thigh.mass_kg + r.shank.mass_kg   # the one-piece leg of this plane
         pl.link("leg_r", Link(leg_kg, lengths[RIGHT], lengths[RIGHT] / 2), 0.035, leg_r, hip_r, -1)
         pl.link("leg_l", Link(leg_kg, lengths[LEFT], lengths[LEFT] / 2), 0.035, leg_l, hip_l, -1)
@@ -443,7 +413,7 @@ class BipedModel:
             pl.pivot("leg_r", "foot_r", (0, -lengths[RIGHT]), (0, 0)),
             pl.pivot("leg_l", "foot_l", (0, -lengths[LEFT]), (0, 0)),
         ]
-        self._lateral_ankle_ptrs = [j._constraint for j in self._lateral_ankles]
+        self._lateral_ankle_anchors = [PB.PivotAnchor(j) for j in self._lateral_ankles]
         for j in B.SERVO_JOINTS:
             if j.plane == "lateral":
                 pl.servo(j, pose[j.index])
@@ -491,11 +461,11 @@ class BipedModel:
             length = self.leg_length_m(side)
             if abs(length - lengths[side]) > 1e-5:  # skip sub-0.01 mm changes
                 lengths[side] = length
-                _set_anchor_a(self._lateral_ankle_ptrs[side], (0.0, -length))
-        sag, lat = self.sag._ptr, self.lat._ptr
+                self._lateral_ankle_anchors[side].set((0.0, -length))
+        sag, lat = self.sag.batched, self.lat.batched
         for _ in range(SUBSTEPS):
-            _cp_space_step(sag, PHYSICS_DT_S)
-            _cp_space_step(lat, PHYSICS_DT_S)
+            sag.step(PHYSICS_DT_S)
+            lat.step(PHYSICS_DT_S)
         self.sag.read_state()
         self.lat.read_state()
 
@@ -561,57 +531,17 @@ class BipedModel:
     def torso_pitch_roll_rad(self) -> tuple[float, float]:
         return self.sag.bodies["torso"].angle + self.terrain.pitch_offset_rad(), self.lat.bodies["torso"].angle
 
+    @property
+    def accelerated(self) -> bool:
+        """True when step_control_period() runs through the C hot path (sim2d.hotpath)."""
+        return self._c is not None
 
-class _CHotPath:
-    """step_control_period() through _sensors.c: the Python path's arithmetic, compiled, with
-    Chipmunk's and pymunk.batch's own functions passed in as pointers."""
-
-    def __init__(self, model: BipedModel):
-        self.ffi, self.lib = _ACCEL
-        ffi = self.ffi
-        addr = lambda cdata: ffi.cast("void *", int(_ffi.cast("uintptr_t", cdata)))  # noqa: E731
-        m = ffi.new("sim2d_model *")
-        for plane, c in ((model.sag, m.sag), (model.lat, m.lat)):
-            c.space = addr(plane._ptr)
-            c.body_floats = ffi.cast("pm_floats *", addr(plane._body_buf._float_arr))
-            c.body_ints = ffi.cast("pm_ints *", addr(plane._body_buf._int_arr))
-            c.body_data = addr(plane._body_data)
-            c.arb_floats = ffi.cast("pm_floats *", addr(plane._buf._float_arr))
-            c.arb_ints = ffi.cast("pm_ints *", addr(plane._buf._int_arr))
-            c.arb_data = addr(plane._arb_data)
-            c.arb_stride, c.arb_int_stride = _ARB_STRIDE, _ARB_INT_STRIDE
-            c.foot_row = list(plane._foot_rows)
-            c.foot_id = list(plane._foot_id_pair)
-            c.sole_half_m = plane.sole_half_m
-        m.step = ffi.cast("space_step_fn", addr(_ffi.addressof(_cffi_lib, "cpSpaceStep")))
-        m.each_body = ffi.cast("space_each_fn", addr(_ffi.addressof(_cffi_lib, "cpSpaceEachBody")))
-        m.each_arbiter = ffi.cast("space_each_fn", addr(_ffi.addressof(_cffi_lib, "cpSpaceEachCachedArbiter")))
-        m.set_anchor_a = ffi.cast("set_anchor_fn", addr(_ffi.addressof(_cffi_lib, "cpPivotJointSetAnchorA")))
-        m.body_iter = addr(_BODY_ITER)
-        m.arb_iter = addr(_ARB_ITER)
-        m.ankle_pivot = [addr(p) for p in model._lateral_ankle_ptrs]
-        m.lateral_length = list(model._lateral_lengths)
-        m.leg_rows = [list(r) for r in model._leg_rows]
-        m.thigh_m = model.robot.thigh.length_m
-        m.substeps = SUBSTEPS
-        m.dt = PHYSICS_DT_S
-        sensors = model.robot.sensors
-        m.gain = [s.gain for s in sensors]
-        m.offset_mN = [s.offset_mN for s in sensors]
-        m.quantum_mN = model.robot.force_quantum_mN
-        m.saturated_mN = P.BUS_FORCE_SATURATED_MN
-        m.pitch_offset_rad = model.terrain.pitch_offset_rad()
-        m.cdeg_per_rad = _CDEG_PER_RAD
-        self.m = m
-        self.keep = model  # the buffers and spaces the struct points into live as long as it
-
-    def period(self, noise: list[float] | None):
-        m = self.m
-        if noise is not None:
-            m.noise_mN = noise
-        self.lib.sim2d_period(m)
-        unpack = self.ffi.unpack
-        return unpack(m.forces_mN, 8), unpack(m.pitch, 2), unpack(m.roll, 2)
+    def _c_hot_path(self) -> hotpath.CHotPath:
+        planes = [(pl.batched, pl._foot_rows, pl._foot_id_pair, pl.sole_half_m)
+                  for pl in (self.sag, self.lat)]
+        return hotpath.CHotPath(planes, self._lateral_ankle_anchors, self._lateral_lengths,
+                                self._leg_rows, self.robot, self.terrain.pitch_offset_rad(),
+                                SUBSTEPS, PHYSICS_DT_S, _CDEG_PER_RAD)
 
 
 def control_cycle(model: BipedModel, goals: list[int] | tuple[int, ...]):

@@ -1,5 +1,6 @@
-"""Short trainings against the real simulator (sim2d): each learner improves, a run is
-reproducible, and `bipedq evaluate` walks the exported table as the firmware would."""
+"""Short trainings against the real simulator (sim2d): each learner improves, and `bipedq
+evaluate` walks the exported table as the firmware would. Same seed, same run is stated once per
+package: the trainer's in test_learners_core.py, the env's in sim2d/tests/test_sim2d_env.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -47,12 +48,6 @@ def test_the_exported_table_is_the_best_greedy_policy_and_walks_the_episode(caq_
     assert list(evals["episode"][:3]) == [0, 25, 50] and evals["episode"][-1] == FLAT_EPISODES
     r = evaluate_table(load_table(out), "flat", seed=0)
     assert r.steps == evals["steps"][1:].max() == task.EPISODE_STEPS["flat"]
-
-
-def test_same_seed_same_log(tmp_path):
-    a = _train(tmp_path / "a", "caq", episodes=15, seed=7)
-    b = _train(tmp_path / "b", "caq", episodes=15, seed=7)
-    assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def test_evaluate_walks_the_exported_table(caq_flat, capsys):

@@ -7,6 +7,7 @@ import pytest
 from bipedq_core import chain
 from bipedq_core import profile as P
 from sim2d import body as B
+from sim2d import hotpath
 from sim2d import model as M
 from sim2d.model import BipedModel, control_cycle
 from sim2d.robot import NOMINAL
@@ -24,7 +25,7 @@ def gait_run(model, cycles, action=12):
     return out
 
 
-@pytest.mark.skipif(M._ACCEL is None, reason="no C compiler: only the Python path exists")
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python path exists")
 @pytest.mark.parametrize("terrain, robot", [
     ("flat", NOMINAL),
     ("seesaw", NOMINAL.replace("sensors.noise_mN", 80.0).replace("sensors.offset_mN", 300.0)
@@ -36,7 +37,7 @@ def test_the_c_hot_path_and_the_python_path_give_bit_identical_runs(terrain, rob
     runs = []
     for accelerated in (True, False):
         m = BipedModel(terrain, robot=robot, rng=np.random.default_rng(3), accelerated=accelerated)
-        assert (m._c is not None) == accelerated
+        assert m.accelerated == accelerated
         runs.append(gait_run(m, 400))
     assert runs[0] == runs[1]
 

@@ -107,7 +107,7 @@ def run(args) -> int:
     env_s = env_time / env_cycles
 
     bodies = len(env.model.sag.space.bodies) + len(env.model.lat.space.bodies)
-    path = "C hot path" if env.model._c is not None else "pure Python"
+    path = "C hot path" if env.model.accelerated else "pure Python"
     print(f"open-loop gait on flat ground, {bodies} bodies, {M.SUBSTEPS} physics step(s) per "
           f"10 ms control period, {path}, {cycles} cycles each:")
     print(f"  raw space.step, same bodies and gait: {raw_s * 1e6:6.1f} us/cycle = "

@@ -1,0 +1,73 @@
+"""The per-control-period hot path through _sensors.c: the Python path's arithmetic (leg
+coupling, physics steps, batch reads, sensor pipeline), compiled, with Chipmunk's and
+pymunk.batch's own functions passed in as pointers (pymunk_batch). _accel builds and loads
+the library; without it (no compiler, or SIM2D_PURE_PYTHON=1) `AVAILABLE` is False and the
+model runs its pure Python path, with bit-identical results."""
+from __future__ import annotations
+
+from bipedq_core import profile as P
+
+from . import _accel
+from . import pymunk_batch as PB
+
+_ACCEL = _accel.load()  # (ffi, lib) of the C sensor pipeline, or None
+AVAILABLE = _ACCEL is not None
+
+
+class CHotPath:
+    """One model's control period in C. `planes` are (sagittal, lateral), each a
+    (BatchedSpace, foot rows in its body floats, foot body ids, sole half-length m);
+    `ankle_pivots` the lateral legs' PivotAnchors, `lateral_length_m` their current lengths,
+    `leg_rows` the sagittal (thigh, foot, torso) rows per side; `robot` a RobotParams."""
+
+    def __init__(self, planes, ankle_pivots, lateral_length_m, leg_rows, robot,
+                 pitch_offset_rad: float, substeps: int, dt_s: float, cdeg_per_rad: float):
+        self.ffi, self.lib = _ACCEL
+        ffi = self.ffi
+        ptr = lambda address, kind="void *": ffi.cast(kind, address)  # noqa: E731
+        m = ffi.new("sim2d_model *")
+        for (space, foot_rows, foot_ids, sole_half_m), c in zip(planes, (m.sag, m.lat)):
+            p = space.c_pointers()
+            c.space = ptr(p["space"])
+            c.body_floats = ptr(p["body_floats"], "pm_floats *")
+            c.body_ints = ptr(p["body_ints"], "pm_ints *")
+            c.body_data = ptr(p["body_data"])
+            c.arb_floats = ptr(p["arb_floats"], "pm_floats *")
+            c.arb_ints = ptr(p["arb_ints"], "pm_ints *")
+            c.arb_data = ptr(p["arb_data"])
+            c.arb_stride, c.arb_int_stride = PB.ARBITER_FLOAT_STRIDE, PB.ARBITER_INT_STRIDE
+            c.foot_row = list(foot_rows)
+            c.foot_id = list(foot_ids)
+            c.sole_half_m = sole_half_m
+        f = PB.c_functions()
+        m.step = ptr(f["step"], "space_step_fn")
+        m.each_body = ptr(f["each_body"], "space_each_fn")
+        m.each_arbiter = ptr(f["each_arbiter"], "space_each_fn")
+        m.set_anchor_a = ptr(f["set_anchor_a"], "set_anchor_fn")
+        m.body_iter = ptr(f["body_iter"])
+        m.arb_iter = ptr(f["arb_iter"])
+        m.ankle_pivot = [ptr(a.c_pointer) for a in ankle_pivots]
+        m.lateral_length = list(lateral_length_m)
+        m.leg_rows = [list(r) for r in leg_rows]
+        m.thigh_m = robot.thigh.length_m
+        m.substeps = substeps
+        m.dt = dt_s
+        sensors = robot.sensors
+        m.gain = [s.gain for s in sensors]
+        m.offset_mN = [s.offset_mN for s in sensors]
+        m.quantum_mN = robot.force_quantum_mN
+        m.saturated_mN = P.BUS_FORCE_SATURATED_MN
+        m.pitch_offset_rad = pitch_offset_rad
+        m.cdeg_per_rad = cdeg_per_rad
+        self.m = m
+        # the spaces, buffers and joints the struct points into live as long as it
+        self.keep = ([pl[0] for pl in planes], list(ankle_pivots))
+
+    def period(self, noise: list[float] | None):
+        """One control period; (forces8_mN, pitch2_cdeg, roll2_cdeg) at its end."""
+        m = self.m
+        if noise is not None:
+            m.noise_mN = noise
+        self.lib.sim2d_period(m)
+        unpack = self.ffi.unpack
+        return unpack(m.forces_mN, 8), unpack(m.pitch, 2), unpack(m.roll, 2)

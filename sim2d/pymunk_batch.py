@@ -1,0 +1,134 @@
+"""The one adapter between sim2d and pymunk's private names.
+
+sim2d steps two small spaces once per 10 ms control period, millions of periods per training
+run, and reads every body and every contact after each step. Through pymunk's public API each
+of those is a Python wrapper call that rebuilds its arguments; here they are the bare C calls,
+and _sensors.c gets the same functions as pointers. This module alone touches pymunk's
+private names, so a pymunk release that renames one breaks one file. Each is used for one
+reason:
+- `pymunk._chipmunk_cffi` `ffi`, `lib`: Chipmunk's and pymunk.batch's C functions, callable
+  without pymunk's wrappers and passable to _sensors.c by address;
+- `Space._space`: the cpSpace * those functions take;
+- `cpSpaceStep`: Space.step without its Python bookkeeping (its checks of newly added bodies
+  and its deferred adds and removals; sim2d adds nothing mid-run, and validates once);
+- `cpSpaceEachBody` / `cpSpaceEachCachedArbiter` with `pmSpaceBodyGetIteratorFuncBatched` /
+  `pmSpaceArbiterIteratorFuncBatched`: what pymunk.batch.get_space_bodies / get_space_arbiters
+  run, without allocating a pmBatchedData per call;
+- `Buffer._float_arr` / `Buffer._int_arr`: the arrays those iterators fill; a pmBatchedData
+  built once points at them, and they are emptied and unpacked in place (Buffer.clear() and
+  float_buf() cost two Python calls and a buffer object per read);
+- `PivotJoint._constraint` with `cpPivotJointSetAnchorA`: moving a pivot's anchor (the
+  lateral leg's length, each period) without the property's wrapper.
+"""
+from __future__ import annotations
+
+import pymunk
+import pymunk.batch as batch
+from pymunk._chipmunk_cffi import ffi, lib
+
+ARBITER_FIELDS = (batch.ArbiterFields.BODY_A_ID | batch.ArbiterFields.BODY_B_ID
+                  | batch.ArbiterFields.TOTAL_IMPULSE | batch.ArbiterFields.NORMAL
+                  | batch.ArbiterFields.CONTACT_COUNT
+                  | batch.ArbiterFields.POINT_A_1 | batch.ArbiterFields.POINT_B_1
+                  | batch.ArbiterFields.POINT_A_2 | batch.ArbiterFields.POINT_B_2)
+# record: impulse(2) normal(2) point_a_1(2) point_b_1(2) point_a_2(2) point_b_2(2)
+ARBITER_FLOAT_STRIDE = batch.get_arbiter_layout(ARBITER_FIELDS).float_stride
+ARBITER_INT_STRIDE = batch.get_arbiter_layout(ARBITER_FIELDS).int_stride  # body a, body b, count
+BODY_FIELDS = batch.BodyFields.ANGLE | batch.BodyFields.POSITION  # record: angle, x, y
+
+_space_step = lib.cpSpaceStep
+_each_body = lib.cpSpaceEachBody
+_each_arbiter = lib.cpSpaceEachCachedArbiter
+_set_anchor_a = lib.cpPivotJointSetAnchorA
+_BODY_ITER = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+_ARB_ITER = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
+
+
+def address(cdata) -> int:
+    """A pointer of pymunk's ffi as an integer (another ffi casts it back)."""
+    return int(ffi.cast("uintptr_t", cdata))
+
+
+def _batched_data(fields, buf: batch.Buffer):
+    data = ffi.new("pmBatchedData *")
+    data.fields = fields.value
+    data.floatArray = buf._float_arr
+    data.intArray = buf._int_arr
+    return data
+
+
+class BatchedSpace:
+    """A built pymunk.Space stepped and read through the bare C calls. Build it once every
+    body, shape and constraint is in: nothing may be added or removed afterwards."""
+
+    def __init__(self, space: pymunk.Space):
+        self.space = space  # also keeps the cpSpace alive as long as this
+        self._body_buf = batch.Buffer()
+        self._arb_buf = batch.Buffer()
+        self._body_data = _batched_data(BODY_FIELDS, self._body_buf)
+        self._arb_data = _batched_data(ARBITER_FIELDS, self._arb_buf)
+        space.step(0.0)  # the public step validates the bodies once; later steps go raw
+        self._ptr = space._space
+        self._body_floats = self._body_buf._float_arr
+        self._body_ints = self._body_buf._int_arr
+        self._arb_floats = self._arb_buf._float_arr
+        self._arb_ints = self._arb_buf._int_arr
+
+    def body_ids(self) -> list[int]:
+        """Body ids in the space's iteration order: the order of read_bodies()' records."""
+        buf = batch.Buffer()
+        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, buf)
+        return list(memoryview(buf.int_buf()).cast("P"))
+
+    def step(self, dt: float) -> None:
+        _space_step(self._ptr, dt)
+
+    def read_bodies(self) -> None:
+        """Refill the body records (BODY_FIELDS, one per body) from the space as it is now."""
+        self._body_floats.num = 0
+        self._body_ints.num = 0
+        _each_body(self._ptr, _BODY_ITER, self._body_data)
+
+    def body_floats(self) -> list[float]:
+        """The last read_bodies()' records, flat: [angle, x, y] per body."""
+        fa = self._body_floats
+        return ffi.unpack(fa.arr, fa.num)
+
+    def read_arbiters(self) -> tuple[list[int], list[float]]:
+        """The last step's contacts (ARBITER_FIELDS): (int records, float records), flat."""
+        fa, ia = self._arb_floats, self._arb_ints
+        fa.num = ia.num = 0
+        _each_arbiter(self._ptr, _ARB_ITER, self._arb_data)
+        return ffi.unpack(ia.arr, ia.num), ffi.unpack(fa.arr, fa.num)
+
+    def c_pointers(self) -> dict[str, int]:
+        """Addresses of the space, its buffers' arrays and batch descriptors (for _sensors.c)."""
+        return {"space": address(self._ptr),
+                "body_floats": address(self._body_floats), "body_ints": address(self._body_ints),
+                "body_data": address(self._body_data),
+                "arb_floats": address(self._arb_floats), "arb_ints": address(self._arb_ints),
+                "arb_data": address(self._arb_data)}
+
+
+class PivotAnchor:
+    """A PivotJoint's anchor on its first body, set through the bare C call."""
+
+    def __init__(self, joint: pymunk.PivotJoint):
+        self.joint = joint  # keeps the cpConstraint alive
+        self._ptr = joint._constraint
+
+    def set(self, anchor_a: tuple[float, float]) -> None:
+        _set_anchor_a(self._ptr, anchor_a)
+
+    @property
+    def c_pointer(self) -> int:
+        return address(self._ptr)
+
+
+def c_functions() -> dict[str, int]:
+    """Addresses of the Chipmunk and pymunk.batch functions _sensors.c calls."""
+    return {"step": address(ffi.addressof(lib, "cpSpaceStep")),
+            "each_body": address(ffi.addressof(lib, "cpSpaceEachBody")),
+            "each_arbiter": address(ffi.addressof(lib, "cpSpaceEachCachedArbiter")),
+            "set_anchor_a": address(ffi.addressof(lib, "cpPivotJointSetAnchorA")),
+            "body_iter": address(_BODY_ITER), "arb_iter": address(_ARB_ITER)}
