@@ -23,7 +23,6 @@ private names); sim2d.hotpath runs a control period in C when it can, bit-identi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pymunk

@@ -59,7 +59,6 @@ def _walk(cycles: int, per_phase, per_cycle, restart) -> float:
 def run(args) -> int:
     import numpy as np
 
-    from bipedq_core import profile as P
     from sim2d import model as M
     from sim2d.env import BioloidEnv, fallen_by_perceive
 

@@ -117,7 +117,7 @@ def render(results: Results, data: RunData, figures: dict[str, str], rel_figures
            wall_s: float | None, command: str) -> str:
     from sim2d.terrain import SEESAW_FINISH_M as finish_m
     schedule, seeds = data.schedule, data.seeds
-    st, dist, full, steady = results.steps, results.distance, results.full, results.steady
+    dist, full = results.distance, results.full
     n_eps = dist["flat_caq"].shape[1]
     lines = [
         "# Replication report",

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .runs import CAQ_EXPERIMENTS, TABLE_RUNS, RunData
+from .runs import TABLE_RUNS, RunData
 
 FLAT_LIMIT, SLOPE_LIMIT = 300, 100     # a full episode: phases on flat / on a slope
 PAPER_TABLE2 = [(3.1309, 2.5724), (3.2305, 2.5996), (3.2682, 2.5727), (3.1559, 2.5725), (3.2442, 2.5728)]
