@@ -134,3 +134,37 @@ def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
     u = variants.DIRECTIONS[:, None, :]                   # along-action: Bm stays on each action's line
     bm = np.moveaxis(bias_means["along-action"], 1, 0)    # [action][phase][element]
     assert np.allclose(bm - (bm * u).sum(-1, keepdims=True) * u, 0, atol=1e-6)
+
+
+# Over a robot family (issue 11). The untrained table (every Q ties: E_short everywhere) walks
+# 300 flat phases on 25 of the 50 held-out bioloid robots; SE_short, the constant gait that does
+# best on the family's selection robots, on 29. A short training over the family that starts
+# from SE_short (prior_action) with alpha 0.1 keeps that (29 measured on seeds 0 and 1); with
+# Table 1's alpha 0.9 the same training loses it (8): one robot's lucky step rewrites an entry.
+# docs/learners.md, "Learning over a robot family", has the full-schedule figures.
+FAMILY_EPISODES = 300
+FAMILY_HYPER = {"decay_T": task.decay_T_for(FAMILY_EPISODES), "prior_action": 14.0}
+
+
+def _family_full(table, count=50) -> int:
+    from bipedq import robustness
+    from bipedq.evaluate import table_policy
+    robots = common.load_robot_family("bioloid").held_out(count)
+    return robustness.walk_robots(table_policy(table), "t", "flat", robots, 300).full
+
+
+def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_table(tmp_path):
+    from bipedq.learners.daq import DAQ
+    from bipedq.learners.trainer import export_table
+    export_table(tmp_path / "untrained.bin", DAQ(), generation=1)
+    untrained = _family_full(load_table(tmp_path / "untrained.bin"))
+    results = {}
+    for alpha in (0.1, 0.9):
+        out = tmp_path / f"alpha{alpha}"
+        train(RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid",
+                        hyper={**FAMILY_HYPER, "alpha": alpha}), out, progress=False, generation=1)
+        drawn = set(read_log(out / "log.csv")["robot"])
+        assert len(drawn) == FAMILY_EPISODES and "nominal" not in drawn, "a new robot each episode"
+        results[alpha] = _family_full(load_table(out))
+    assert results[0.1] > untrained, (results, untrained)
+    assert results[0.9] < untrained, (results, untrained)

@@ -25,6 +25,8 @@ def register(sub) -> None:
     p.add_argument("--robots", metavar="FAMILY", help="train over a robot family "
                    "(configs/robots/NAME.toml, or a path): a new robot each episode, and the "
                    "greedy evaluations that choose table.bin judge over several of its robots")
+    p.add_argument("--selection-robots", type=int, metavar="N", help="with --robots: robots of "
+                   "the family each greedy evaluation walks (default 5)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a learner parameter, e.g. --set decay_T=50")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
@@ -67,7 +69,8 @@ def build_config(args):
     for key, value in (("algo", args.algo), ("terrain", args.terrain), ("episodes", args.episodes),
                        ("seed", args.seed), ("experiences", args.experience),
                        ("max_steps", args.max_steps), ("reward_lambda", args.reward_lambda),
-                       ("eval_every", args.eval_every), ("robots", args.robots)):
+                       ("eval_every", args.eval_every), ("robots", args.robots),
+                       ("selection_robots", args.selection_robots)):
         if value is not None:
             data[key] = value
     data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}

@@ -17,9 +17,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bipedq.errors import UserError
-from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
+from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
                                     Policy, checked_array, choose, q_update, row_max)
-from bipedq.learners.daq import DAQConfig
+from bipedq.learners.daq import DAQConfig, initial_q
 
 
 @dataclass
@@ -55,7 +55,7 @@ class CAQ:
 
     def __init__(self, config: CAQConfig | None = None):
         self.config = config or CAQConfig()
-        self.q = np.full((PHASES, STATES, ACTIONS), self.config.q_init)
+        self.q = initial_q(self.config)
         self.bias_mean_cdeg = np.zeros((PHASES, ACTIONS, ELEMENTS))
         # Eq. 8 moves every element of Bv[p][a] by the same |dQ|, so the 7 stay equal: Bv is held
         # as one float per (phase, action), with the spread of B (cdeg) beside it.

@@ -33,6 +33,21 @@ class DAQConfig:
     looks best and the greedy policy keeps turning off a walking gait to try one of 16 x 82 x 7
     untried entries (measured on sim2d: 300 episodes learn nothing). At -10 an action the robot
     survived beats one never tried; the exploration rule's random steps do the trying."""
+    prior_action: int = -1
+    """-1: none. Else a paradigm action whose entries start at prior_q (initial_q)."""
+    prior_q: float = -2.6
+    """The prior action's initial Q: about the value of walking on (-lambda x 2.6 cm / (1 - gamma))."""
+
+
+def initial_q(config: DAQConfig) -> np.ndarray:
+    """Q before any step: q_init everywhere, or with prior_action >= 0 that paradigm action at
+    prior_q in every (phase, state): the walk starts from a known gait, and every row's best
+    next value is that gait's, so an explored action is judged against walking on, not against
+    a fall."""
+    q = np.full((PHASES, STATES, ACTIONS), config.q_init)
+    if config.prior_action >= 0:
+        q[:, :, int(config.prior_action)] = config.prior_q
+    return q
 
 
 class DAQ:
@@ -40,7 +55,7 @@ class DAQ:
 
     def __init__(self, config: DAQConfig | None = None):
         self.config = config or DAQConfig()
-        self.q = np.full((PHASES, STATES, ACTIONS), self.config.q_init)
+        self.q = initial_q(self.config)
         self._zero_bias = np.zeros(ELEMENTS)
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:

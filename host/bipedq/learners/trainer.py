@@ -36,9 +36,8 @@ LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_step
               "crossed", "robot"]
 LOG_TEXT_FIELDS = ("robot",)     # the robot walked: "nominal" or the family draw's label
 # For a run over a robot family, steps / distance_m / fallen / crossed of eval.csv are the mean
-# steps and distance and the counts fallen and crossed over its SELECTION_ROBOTS robots.
+# steps and distance and the counts fallen and crossed over its selection robots.
 EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen", "crossed"]
-SELECTION_ROBOTS = 5
 ALGO_TERRAINS = {"daq": ("flat", "uphill", "downhill"), "caq": ("flat", "uphill", "downhill"),
                  "ktl": ("seesaw",)}
 HYPER_CLASSES = {"daq": DAQConfig, "caq": CAQConfig, "ktl": KTLConfig}
@@ -57,6 +56,8 @@ class RunConfig:
     hyper: dict = field(default_factory=dict)   # overrides of the learner's config dataclass
     robots: str | None = None             # a robot family (configs/robots/NAME.toml or a path):
                                           # a new robot each episode; None: the nominal robot
+    selection_robots: int = 5             # with robots: how many of the family's selection
+                                          # robots each greedy evaluation walks
     eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
     checkpoint_every: int = 50            # episodes between checkpoints (not part of the result)
 
@@ -82,6 +83,8 @@ class RunConfig:
                             f"known are {', '.join(sorted(fields))}")
         if self.robots is not None:
             common.load_robot_family(self.robots)
+        if self.selection_robots < 1:
+            raise UserError(f"selection_robots must be at least 1, not {self.selection_robots}")
         return self
 
     @property
@@ -352,7 +355,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     else:
         env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
     family = common.load_robot_family(cfg.robots) if cfg.robots else None
-    judges = family.selection(SELECTION_ROBOTS, cfg.seed) if family else []
+    judges = family.selection(cfg.selection_robots, cfg.seed) if family else []
     T = learner.config.decay_T
     t0, start = time.perf_counter(), done
     interrupted = False
