@@ -1,6 +1,9 @@
 """sim2d: a fast sagittal + lateral pymunk model of the Bioloid humanoid, its foot sensors,
 four terrains, Gymnasium envs and a virtual Dynamixel robot (docs/sim2d.md).
 
+sim2d.RobotParams is one robot as data (default: the nominal one); sim2d.load_family("bioloid")
+a robot family from configs/robots/ (docs/sim2d.md, "Robots that are not the model").
+
 Importing sim2d registers sim2d/BioloidFlat-v0, BioloidUphill-v0, BioloidDownhill-v0 and
 BioloidSeesaw-v0 (TimeLimit: bipedq_core.task.EPISODE_STEPS, 300 phases on flat ground, 100 on
 slopes and the seesaw, as in the paper's Sec. IV).
@@ -12,8 +15,10 @@ import gymnasium as gym
 from bipedq_core.task import EPISODE_STEPS
 
 from .env import BioloidEnv
+from .family import RobotFamily, load_family
+from .robot import NOMINAL, RobotParams
 
-__all__ = ["BioloidEnv", "ENV_IDS"]
+__all__ = ["BioloidEnv", "ENV_IDS", "NOMINAL", "RobotFamily", "RobotParams", "load_family"]
 
 # terrain -> (registered id, TimeLimit in phases: bipedq_core.task.EPISODE_STEPS).
 ENV_IDS = {

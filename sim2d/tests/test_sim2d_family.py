@@ -13,7 +13,8 @@ from bipedq_core import profile as P
 
 
 def test_the_nominal_robot_is_the_default_and_weighs_the_papers_1_91_kg():
-    assert RobotParams() == NOMINAL
+    import sim2d
+    assert sim2d.RobotParams() == NOMINAL == sim2d.NOMINAL
     assert math.isclose(NOMINAL.total_mass_kg, P.ROBOT_MASS_G / 1000, rel_tol=0.01)
     assert BioloidEnv("flat").reset(seed=0)[1]["robot_id"] == "nominal"
 
