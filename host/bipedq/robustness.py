@@ -90,6 +90,22 @@ def best_family_constant(terrain: str, family, max_steps: int, env=None, count: 
     return -max(scores)[2]
 
 
+# How a learner trains over a family (docs/learners.md, "Learning over a robot family"): alpha
+# 0.1 instead of Table 1's 0.9, and Q starting from the family's best constant gait.
+FAMILY_ALPHA = 0.1
+
+
+def family_settings(algo: str, terrain: str, family) -> dict:
+    """Learner parameters for training `algo` on `terrain` over `family`: alpha FAMILY_ALPHA and,
+    for DAQ and CAQ, the gait prior best_family_constant() picks on the selection robots. For
+    the bioloid family these are configs/*_family.toml's values."""
+    hyper = {"alpha": FAMILY_ALPHA}
+    if algo in ("daq", "caq"):
+        family = common.load_robot_family(family)
+        hyper["prior_action"] = best_family_constant(terrain, family, common.EPISODE_STEPS[terrain])
+    return hyper
+
+
 @dataclass
 class Robustness:
     terrain: str

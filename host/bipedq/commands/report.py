@@ -12,10 +12,11 @@ def register(sub) -> None:
                    help="short schedule (300 episodes flat and slopes, 50 on the seesaw, 2 seeds)")
     p.add_argument("--seeds", type=int, help="seeds per experiment (default: 3 full, 2 quick)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel training processes")
-    p.add_argument("--robots", metavar="FAMILY", help="train the CAQ/DAQ runs over a robot family "
-                   "(configs/robots/NAME.toml or a path; a new robot each episode) into runs of their "
-                   "own (runs/report-quick-FAMILY, ...), and judge them on its held-out robots "
-                   "(default: the nominal robot; judged on family 'bioloid')")
+    p.add_argument("--robots", metavar="FAMILY", help="train every run over a robot family "
+                   "(configs/robots/NAME.toml or a path; a new robot each episode; alpha 0.1 and the "
+                   "family's best constant gait as the prior, as configs/*_family.toml) into runs of "
+                   "their own (runs/report-quick-FAMILY, ...), and judge them on its held-out robots "
+                   "(default: the nominal robot and the paper's settings; judged on family 'bioloid')")
     p.add_argument("--runs", metavar="DIR", help="where runs are found or started "
                    "(default: runs/report-full or runs/report-quick, -FAMILY with --robots)")
     p.add_argument("--doc", metavar="FILE", help="markdown to write (default docs/replication.md); "

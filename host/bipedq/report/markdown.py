@@ -57,8 +57,10 @@ def _value(v) -> str:
 
 def robustness_lines(rob: RobustnessResults) -> list[str]:
     """The section 'Robustness: robots that are not the model'."""
-    trained = (f"The CAQ/DAQ runs trained over family {rob.trained_over!r}, a new robot each episode "
-               "(`bipedq report --robots`); KTL's seesaw runs on the nominal robot over those experiences."
+    trained = (f"Every run trained over family {rob.trained_over!r}, a new robot each episode "
+               "(`bipedq report --robots`), with alpha 0.1 and, for CAQ and DAQ, Q starting from the "
+               "family's best constant gait on its selection robots (bipedq.robustness.family_settings; "
+               "docs/learners.md, 'Learning over a robot family')."
                if rob.trained_over else
                "Every run trained on the nominal robot alone (`bipedq report --robots FAMILY` trains the "
                "CAQ/DAQ runs over a family instead).")

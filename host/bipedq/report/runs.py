@@ -72,19 +72,27 @@ def run_dir(runs: Path, name: str, seed: int) -> Path:
 
 
 def plan(schedule: Schedule, runs: Path) -> tuple[list, list]:
-    """(stage-1 jobs: the CAQ/DAQ runs, over schedule.robots if set; stage-2 jobs: KTL and each
-    experience alone on the seesaw, on the nominal robot), each (RunConfig as a dict, out dir)."""
+    """(stage-1 jobs: the CAQ/DAQ runs; stage-2 jobs: KTL and each experience alone on the
+    seesaw), each (RunConfig as a dict, out dir). With schedule.robots every run trains over
+    that family with robustness.family_settings (alpha 0.1, the family's constant gait as the
+    prior); else on the nominal robot with the paper's settings."""
     first, second = [], []
+    settings = {}
+    if schedule.robots:
+        from bipedq import robustness
+        settings = {(algo, terrain): robustness.family_settings(algo, terrain, schedule.robots)
+                    for algo, terrain in list(CAQ_EXPERIMENTS.values()) + [("ktl", "seesaw")]}
     for seed in range(schedule.seeds):
         for name, (algo, terrain) in CAQ_EXPERIMENTS.items():
             episodes = schedule.flat_episodes if terrain == "flat" else schedule.slope_episodes
-            cfg = RunConfig(algo, terrain, episodes, seed, hyper={"decay_T": schedule.decay_T},
-                            robots=schedule.robots)
+            hyper = {"decay_T": schedule.decay_T, **settings.get((algo, terrain), {})}
+            cfg = RunConfig(algo, terrain, episodes, seed, hyper=hyper, robots=schedule.robots)
             first.append((dataclasses.asdict(cfg), str(run_dir(runs, name, seed))))
         exp_dirs = [str(run_dir(runs, e, seed)) for e in EXPERIENCES]
         for name, dirs in [("seesaw_ktl", exp_dirs)] + [
                 (f"seesaw_only_{e.split('_')[0]}", [d]) for e, d in zip(EXPERIENCES, exp_dirs)]:
-            cfg = RunConfig("ktl", "seesaw", schedule.seesaw_episodes, seed, experiences=dirs)
+            cfg = RunConfig("ktl", "seesaw", schedule.seesaw_episodes, seed, experiences=dirs,
+                            hyper=dict(settings.get(("ktl", "seesaw"), {})), robots=schedule.robots)
             second.append((dataclasses.asdict(cfg), str(run_dir(runs, name, seed))))
     return first, second
 
