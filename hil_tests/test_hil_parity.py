@@ -54,3 +54,26 @@ def test_hil_ktl_table_crosses_the_seesaw_as_the_python_evaluation_does(kind, pe
     assert hil.actions == py.actions and hil.experiences == py.experiences
     assert len(set(hil.experiences)) > 1, "KTL's table never switched experience"
     assert hil.distance_m == py.distance_m, f"distance {hil.distance_m!r} m vs {py.distance_m!r} m"
+
+
+def test_hil_parity_holds_on_a_held_out_robot_of_the_family(trained_table):
+    # A robot that is not the model, on both sides: other masses, servo offsets, sole, floor
+    # bumps, and force sensors with their own gain, offset and noise (the virtual robot draws the
+    # noise from the same seeded stream as the env). Of the first 10 held-out robots, the one the
+    # table walks longest on, so the walk is more than a fall in the first gait cycle.
+    require_firmware("native")
+    from bipedq.evaluate import evaluate_table
+    from bipedq.learners.common import load_robot_family
+    from bipedq.tablefile import read_table_file
+    table = read_table_file(trained_table)
+    robots = load_robot_family("bioloid").held_out(10)
+    walks = [evaluate_table(table, "flat", seed=0, max_steps=300, robot=r).steps for r in robots]
+    robot = robots[walks.index(max(walks))]
+    assert any(s.noise_mN > 0 for s in robot.sensors) and robot.floor.unevenness_m > 0
+    cmp, _ = run_hil("native", trained_table, "flat", 300, seed=0, period_ms=2, robot_params=robot)
+    hil, py = cmp.hil, cmp.python
+    print(f"\nnative, held-out robot: {hil.steps} phases, distance HIL {hil.distance_m:.4f} m vs "
+          f"Python {py.distance_m:.4f} m")
+    assert py.steps == max(walks) and hil.steps == py.steps and hil.fallen == py.fallen
+    assert hil.actions == py.actions
+    assert hil.distance_m == py.distance_m, f"distance {hil.distance_m!r} m vs {py.distance_m!r} m"

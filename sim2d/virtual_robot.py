@@ -24,6 +24,7 @@ from bipedq_core import profile as P
 
 from . import dynamixel as D
 from .model import BipedModel, control_cycle
+from .robot import NOMINAL, RobotParams
 
 SERVO_IDS = range(1, P.ROBOT_SERVO_COUNT + 1)
 FOOT_IDS = (P.BUS_FOOT_ID_RIGHT, P.BUS_FOOT_ID_LEFT)
@@ -75,14 +76,15 @@ class _SerialPort:
 
 
 class VirtualRobot:
-    def __init__(self, port, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None):
+    def __init__(self, port, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
+                 robot: RobotParams = NOMINAL):
         if isinstance(port, int):
             self.port = _FdPort(port)
         elif isinstance(port, str):
             self.port = _SerialPort(port)
         else:
             raise TypeError("port must be a pyserial URL (str) or an open file descriptor (int)")
-        self.model = BipedModel(terrain, seed=seed, slope_deg=slope_deg)
+        self.model = BipedModel(terrain, seed=seed, slope_deg=slope_deg, robot=robot)
         self.parser = D.PacketParser()
         self.tables = {i: self._servo_table(i) for i in SERVO_IDS}
         self.tables.update({i: self._foot_table(i) for i in FOOT_IDS})

@@ -73,13 +73,14 @@ class Pty:
 
 # ---- the virtual robot, in its own process -------------------------------------------------
 
-def _virtual_robot_main(conn, terrain: str, seed: int) -> None:
+def _virtual_robot_main(conn, terrain: str, seed: int, robot_params=None) -> None:
     try:
         from sim2d.virtual_robot import VirtualRobot
 
         bus = Pty()
         os.set_blocking(bus.master, True)
-        vr = VirtualRobot(bus.master, terrain=terrain, seed=seed)
+        vr = (VirtualRobot(bus.master, terrain=terrain, seed=seed) if robot_params is None
+              else VirtualRobot(bus.master, terrain=terrain, seed=seed, robot=robot_params))
         distance_m: list[float] = []  # after each control period
         vr.on_period.append(lambda robot: distance_m.append(float(robot.distance_m)))
         vr.start()
@@ -104,12 +105,14 @@ def _virtual_robot_main(conn, terrain: str, seed: int) -> None:
 
 
 class VirtualRobotProcess:
-    """sim2d.virtual_robot.VirtualRobot on a pty, in a child process; `path` is the bus."""
+    """sim2d.virtual_robot.VirtualRobot on a pty, in a child process; `path` is the bus.
+    robot_params: the sim2d.RobotParams it models (None: the nominal robot)."""
 
-    def __init__(self, terrain: str, seed: int):
+    def __init__(self, terrain: str, seed: int, robot_params=None):
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_virtual_robot_main, args=(child, terrain, seed), daemon=True)
+        self.process = ctx.Process(target=_virtual_robot_main, args=(child, terrain, seed, robot_params),
+                                   daemon=True)
         self.process.start()
         deadline = time.monotonic() + 60
         while not self._conn.poll(0.05):
@@ -225,9 +228,11 @@ class HilRig:
 
     def __init__(self, firmware: str = "native", terrain: str = "flat", seed: int = 0,
                  workdir: Path | None = None, period_ms: int | None = None,
-                 to_firmware: FaultSpec | None = None, to_host: FaultSpec | None = None, fault_seed: int = 0):
+                 to_firmware: FaultSpec | None = None, to_host: FaultSpec | None = None, fault_seed: int = 0,
+                 robot_params=None):
         firmware_path(firmware)  # fail before starting anything
         self.kind, self.terrain, self.seed = firmware, terrain, seed
+        self.robot_params = robot_params     # the virtual robot's sim2d.RobotParams (None: nominal)
         self._own_workdir = workdir is None
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix=f"bipedq-hil-{firmware}-"))
         self.workdir.mkdir(parents=True, exist_ok=True)
@@ -250,7 +255,7 @@ class HilRig:
         self.close()
 
     def start(self) -> None:
-        self.robot = VirtualRobotProcess(self.terrain, self.seed)
+        self.robot = VirtualRobotProcess(self.terrain, self.seed, self.robot_params)
         self.firmware_pty, self.host_pty = Pty(), Pty()
         to_fw, to_host, fault_seed = self._faults
         self.proxy = FaultProxy(self.firmware_pty.master, self.host_pty.master, to_b=to_host, to_a=to_fw,
@@ -442,19 +447,21 @@ def compare(hil: WalkResult, python) -> Comparison:
 
 
 def run_hil(firmware: str, table_path: Path, terrain: str, steps: int, seed: int = 0,
-            period_ms: int | None = None, keep_telemetry: bool = False, progress=None) -> tuple[Comparison, dict]:
+            period_ms: int | None = None, keep_telemetry: bool = False, progress=None,
+            robot_params=None) -> tuple[Comparison, dict]:
     """Evaluate the table in Python, then boot, upload and walk the firmware as many phases (the
-    Python walk's, when it ends crossing the seesaw); (comparison, link/upload facts)."""
+    Python walk's, when it ends crossing the seesaw), both on `robot_params` (a sim2d.RobotParams,
+    None: the nominal robot); (comparison, link/upload facts)."""
     from bipedq.evaluate import evaluate_table
     from bipedq.tablefile import read_table_file
 
     table = read_table_file(table_path)
     data = Path(table_path).read_bytes()
-    python = evaluate_table(table, terrain, seed=seed, max_steps=steps)
+    python = evaluate_table(table, terrain, seed=seed, max_steps=steps, robot=robot_params)
     if python.crossed:       # the seesaw episode ends at the board's far end: so does the walk
         steps = python.steps
     facts: dict = {}
-    with HilRig(firmware, terrain=terrain, seed=seed, period_ms=period_ms) as rig:
+    with HilRig(firmware, terrain=terrain, seed=seed, period_ms=period_ms, robot_params=robot_params) as rig:
         with rig.link() as link:
             info = link.hello()
             if info.profile_hash != table.profile_hash:

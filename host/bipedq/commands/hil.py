@@ -14,6 +14,10 @@ def register(sub) -> None:
     p.add_argument("--terrain", choices=TERRAINS, default="flat")
     p.add_argument("--steps", type=int, default=100, help="gait phases to walk (default 100)")
     p.add_argument("--seed", type=int, default=0, help="simulator seed (the Python evaluation uses the same)")
+    p.add_argument("--robots", metavar="FAMILY", help="walk a held-out robot of a family "
+                   "(configs/robots/NAME.toml or a path) instead of the nominal one, both sides")
+    p.add_argument("--robot-index", type=int, default=0, metavar="K",
+                   help="with --robots: which held-out robot (0-based, held-out seed 0; default 0)")
     p.add_argument("--period-ms", type=int, metavar="MS",
                    help="native only: control period (lock-step makes the walk independent of it)")
     p.set_defaults(func=run)
@@ -57,6 +61,17 @@ def run(args) -> int:
         raise UserError(f"{table}: no such table file (train first: bipedq train ... --out DIR)")
     if args.steps < 1:
         raise UserError(f"--steps must be at least 1, not {args.steps}")
-    cmp, facts = run_hil(args.firmware, table, args.terrain, args.steps, seed=args.seed, period_ms=args.period_ms)
+    robot = None
+    if args.robots:
+        from bipedq.learners.common import load_robot_family
+        if args.robot_index < 0:
+            raise UserError(f"--robot-index must be >= 0, not {args.robot_index}")
+        robot = load_robot_family(args.robots).held_out(args.robot_index + 1)[args.robot_index]
+    cmp, facts = run_hil(args.firmware, table, args.terrain, args.steps, seed=args.seed, period_ms=args.period_ms,
+                         robot_params=robot)
+    if robot is not None:
+        from sim2d.env import robot_label
+        print(f"robot: held-out robot {args.robot_index} of family {args.robots!r} "
+              f"({robot_label(robot, load_robot_family(args.robots))}), both sides")
     print("\n".join(report_lines(cmp, facts, args.terrain)))
     return 0
