@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,18 +71,20 @@ def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, e
     return out
 
 
-def best_constant_action(terrain: str, max_steps: int | None = None, env=None) -> tuple[int, "object"]:
+@functools.lru_cache(maxsize=16)      # the same for every table judged on a terrain
+def best_constant_action(terrain: str, max_steps: int | None = None) -> tuple[int, "object"]:
     """(action, its walk) of the best paradigm action held constant on the nominal robot."""
-    env = env or common.make_env(terrain)
+    env = common.make_env(terrain)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     walks = [(a, walk(constant_policy(a), env, terrain, 0, max_steps)) for a in range(common.ACTIONS)]
     return max(walks, key=lambda aw: (aw[1].crossed, aw[1].steps, aw[1].distance_m, -aw[0]))
 
 
-def best_family_constant(terrain: str, family, max_steps: int, env=None, count: int = 10) -> int:
+@functools.lru_cache(maxsize=16)      # a family is a frozen dataclass: hashable
+def best_family_constant(terrain: str, family, max_steps: int, count: int = 10) -> int:
     """The paradigm action that, held constant, walks best on `count` selection robots of the
     family (robots that training judges on too, never the held-out ones)."""
-    env = env or common.make_env(terrain)
+    env = common.make_env(terrain)
     robots = family.selection(count)
     scores = []
     for a in range(common.ACTIONS):
@@ -144,8 +147,8 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain)
-    action, _ = best_constant_action(terrain, max_steps, env)
-    family_action = best_family_constant(terrain, family, max_steps, env)
+    action, _ = best_constant_action(terrain, max_steps)
+    family_action = best_family_constant(terrain, family, max_steps)
     robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
@@ -178,7 +181,7 @@ def one_at_a_time(table, terrain: str, family, max_steps: int | None = None) -> 
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain)
-    action, _ = best_constant_action(terrain, max_steps, env)
+    action, _ = best_constant_action(terrain, max_steps)
     rows = []
     for r, end, robot in family.extremes():
         t = walk(table_policy(table), env, terrain, 0, max_steps, robot=robot)

@@ -49,7 +49,7 @@ def run(args) -> int:
     try:
         if not args.no_train:
             print(f"training {schedule.name} schedule, {schedule.seeds} seeds, {args.jobs} processes"
-                  + (f", CAQ/DAQ over robot family {args.robots!r}" if args.robots else "") + f" -> {runs}")
+                  + (f", every run over robot family {args.robots!r}" if args.robots else "") + f" -> {runs}")
             wall = report.run_all(schedule, runs, args.jobs)
         else:
             report.run_all(schedule, runs, args.jobs, train_runs=False)

@@ -63,7 +63,7 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
                "docs/learners.md, 'Learning over a robot family')."
                if rob.trained_over else
                "Every run trained on the nominal robot alone (`bipedq report --robots FAMILY` trains the "
-               "CAQ/DAQ runs over a family instead).")
+               "runs over a family instead, with the family settings).")
     lines = [
         f"## {ROBUSTNESS_TITLE}", "",
         f"Each table (table.bin, greedy as the firmware runs it) on the nominal robot, on {rob.count} "
@@ -127,7 +127,7 @@ def render(results: Results, data: RunData, figures: dict[str, str], rel_figures
         f"Written by `{command}` ({schedule.name} schedule: {schedule.flat_episodes} episodes on flat, "
         f"{schedule.slope_episodes} on each slope, {schedule.seesaw_episodes} on the seesaw; "
         f"{seeds} seeds, exploration T = {schedule.decay_T:g}"
-        + (f"; CAQ/DAQ trained over robot family {schedule.robots!r}" if schedule.robots else "")
+        + (f"; every run trained over robot family {schedule.robots!r}" if schedule.robots else "")
         + (f"; this invocation took {wall_s / 60:.1f} min of wall time, reusing runs it found" if wall_s else "")
         + ").",
         f"Training time per run, one process each ({os.cpu_count()} cores shared): "
