@@ -324,7 +324,7 @@ class BipedModel:
             ankle = T.seesaw_surface_point(board, T.SEESAW_START_X_M, r.foot.length_m)
         else:
             foot_angle = 0.0
-            ankle = (0.0, r.foot.length_m + T.ground_height_m(r.floor, 0.0))
+            ankle = (0.0, r.foot.length_m)     # the floor is level under the standing robot
         q = lambda i: self._q(i, pose)  # noqa: E731
         # right leg up from the foot: q = child - parent
         foot_r = foot_angle

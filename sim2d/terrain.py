@@ -92,17 +92,6 @@ def _bump_points(floor) -> list[tuple[float, float]]:
     return [(BUMPS_START_M + k * floor.bump_spacing_m, float(h)) for k, h in enumerate(heights)]
 
 
-def ground_height_m(floor, x_m: float) -> float:
-    """Height of the floor's surface at x (0 on a level floor and before the bumps start)."""
-    if floor.unevenness_m <= 0 or x_m <= BUMPS_START_M:
-        return 0.0
-    points = _bump_points(floor)
-    for (x0, h0), (x1, h1) in zip(points, points[1:]):
-        if x0 <= x_m <= x1:
-            return h0 + (h1 - h0) * (x_m - x0) / (x1 - x0)
-    return 0.0
-
-
 def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> None:
     """The floor: one segment whose top is y = 0, or in the sagittal plane of an uneven floor
     (floor.unevenness_m > 0) a chain of segments through _bump_points. Its friction is the

@@ -53,6 +53,12 @@ class Walks:
         return {"mean": float(d.mean()), "p10": float(np.percentile(d, 10)),
                 "median": float(np.median(d)), "p90": float(np.percentile(d, 90))}
 
+    def add(self, result) -> None:
+        """One robot's walk (a bipedq.evaluate.EvalResult)."""
+        self.steps.append(result.steps)
+        self.distance_m.append(result.distance_m)
+        self.crossed.append(result.crossed)
+
     def line(self) -> str:
         s = self.distance_summary()
         return (f"{self.name:<22} full episode {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
@@ -64,10 +70,7 @@ def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, e
     env = env or common.make_env(terrain)
     out = Walks(name, max_steps)
     for robot in robots:
-        r = walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot)
-        out.steps.append(r.steps)
-        out.distance_m.append(r.distance_m)
-        out.crossed.append(r.crossed)
+        out.add(walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot))
     return out
 
 
@@ -159,10 +162,7 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
                 (constant_policy(family_action), family_walks))
     for robot in robots:        # one robot at a time, every policy: a progress bar means robots
         for policy, out in policies:
-            r = walk(policy, env, terrain, 0, max_steps, robot=robot)
-            out.steps.append(r.steps)
-            out.distance_m.append(r.distance_m)
-            out.crossed.append(r.crossed)
+            out.add(walk(policy, env, terrain, 0, max_steps, robot=robot))
     return Robustness(terrain, family.name, seed, action, table_walks, base_walks,
                       family_action, family_walks)
 

@@ -180,8 +180,13 @@ class RobotLink:
             yield tries, min(timeout_s, self._rtt.rto_s)
             self._rtt.timed_out()  # reached only when that try timed out
 
-    def _request_once(self, msg: M.Message, expect, timeout: float) -> M.Message | None:
+    def _request_once(self, msg: M.Message, expect, timeout: float,
+                      after_send: Callable[[], None] | None = None) -> M.Message | None:
+        """One try: send msg, wait up to timeout for its answer (None: none came). after_send,
+        when given, runs between the send and the wait (transfer.upload_table's on_stage)."""
         seq = self.send(msg)
+        if after_send is not None:
+            after_send()
 
         def match(r: Received) -> bool:
             return r.seq == seq and (isinstance(r.msg, expect) or

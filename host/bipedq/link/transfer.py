@@ -14,7 +14,6 @@ UPLOAD_STAGES) that lets a power-loss test cut the power at a named point of an 
 from __future__ import annotations
 
 import collections
-import contextlib
 import time
 import zlib
 from dataclasses import dataclass
@@ -227,9 +226,9 @@ def _commit(link: RobotLink, crc: int, generation: int,
     """COMMIT; when its ack was lost and a retry finds no transfer open, the first one
     went through exactly when the committed generation is ours."""
     msg = M.TableCommit(table_id=POLICY_TABLE_ID, crc32=crc)
+    sent = (lambda: on_stage("commit_sent")) if on_stage else None
     for attempt, try_s in link._tries(link.timeout_s):
-        with _after_write(link, on_stage, "commit_sent"):
-            ack = link._request_once(msg, M.TableAck, try_s)
+        ack = link._request_once(msg, M.TableAck, try_s, after_send=sent)
         if ack is None:
             continue
         if ack.status == M.Err.BUSY:
@@ -243,26 +242,6 @@ def _commit(link: RobotLink, crc: int, generation: int,
                              f"(generation in force {ack.active_generation})", ack.status, ack.next_offset)
         return ack
     raise LinkError(f"no answer to TABLE_COMMIT within {(link.retries + 1) * link.timeout_s:g} s")
-
-
-@contextlib.contextmanager
-def _after_write(link: RobotLink, on_stage: Callable[[str], None] | None, stage: str) -> Iterator[None]:
-    """Within it, on_stage(stage) follows each frame the link writes (between a request's
-    send and the wait for its answer); without on_stage, nothing changes."""
-    if on_stage is None:
-        yield
-        return
-    write = link._write
-
-    def write_then_report(data: bytes) -> None:
-        write(data)
-        on_stage(stage)
-
-    link._write = write_then_report  # shadows the method on this instance only
-    try:
-        yield
-    finally:
-        del link._write
 
 
 def _differing_span(a: bytes, b: bytes) -> tuple[int, int]:
