@@ -53,6 +53,27 @@ def reward_eq9(perception: chain.Perception, phase: int, reward_lambda: float) -
     return -reward_lambda * dist_cm
 
 
+def bioloid_spaces() -> tuple[spaces.Dict, spaces.Dict]:
+    """(observation_space, action_space) of BioloidEnv, fresh objects each call: one definition
+    for every env that walks the Bioloid's gait (sim3d's Bioloid3DEnv inherits them,
+    bipedq.robot_env.RobotEnv takes them from here), so their spaces cannot drift apart.
+    See BioloidEnv's docstring for what each field means."""
+    observation_space = spaces.Dict({
+        "forces_mN": spaces.Box(0, P.BUS_FORCE_SATURATED_MN, (8,), np.int32),
+        "zmp_dmm": spaces.Box(np.array([-_HALF_W, -_HALF_L], np.int32),
+                              np.array([_HALF_W, _HALF_L], np.int32), (2,), np.int32),
+        "state": spaces.Discrete(P.STATE_STATE_COUNT),
+        "phase": spaces.Discrete(8),
+        "stage": spaces.Discrete(P.SEESAW_STAGE_COUNT),
+        "support_foot": spaces.Discrete(2),
+    })
+    action_space = spaces.Dict({
+        "action": spaces.Discrete(len(P.ACTIONS_NAMES)),
+        "bias_cdeg": spaces.Box(-BIAS_LIMIT_CDEG, BIAS_LIMIT_CDEG, (len(P.ELEMENTS_NAMES),), np.float32),
+    })
+    return observation_space, action_space
+
+
 class BioloidEnv(gym.Env):
     """The Bioloid humanoid on flat ground, a slope or a seesaw (sim2d's coupled planar model).
 
@@ -132,19 +153,7 @@ class BioloidEnv(gym.Env):
             robots = load_family(robots)
         self.robots = robots
         self.robot_id = "nominal"
-        self.action_space = spaces.Dict({
-            "action": spaces.Discrete(len(P.ACTIONS_NAMES)),
-            "bias_cdeg": spaces.Box(-BIAS_LIMIT_CDEG, BIAS_LIMIT_CDEG, (len(P.ELEMENTS_NAMES),), np.float32),
-        })
-        self.observation_space = spaces.Dict({
-            "forces_mN": spaces.Box(0, P.BUS_FORCE_SATURATED_MN, (8,), np.int32),
-            "zmp_dmm": spaces.Box(np.array([-_HALF_W, -_HALF_L], np.int32),
-                                  np.array([_HALF_W, _HALF_L], np.int32), (2,), np.int32),
-            "state": spaces.Discrete(P.STATE_STATE_COUNT),
-            "phase": spaces.Discrete(8),
-            "stage": spaces.Discrete(P.SEESAW_STAGE_COUNT),
-            "support_foot": spaces.Discrete(2),
-        })
+        self.observation_space, self.action_space = bioloid_spaces()
         self.model: BipedModel | None = None
         self._goal_cache: dict = {}
 
@@ -166,6 +175,9 @@ class BioloidEnv(gym.Env):
         self.clock = chain.GaitClock(self.gait.phase_cycles)
         self._fallen = self._crossed = False
         registers = None
+        self._steps = 0
+        for _ in range(self.gait.extra_settle_cycles):  # a longer settle (GaitTable.start)
+            registers = control_cycle(self.model, self.gait.stand_pose)
         while self.clock.phase == 0:  # settle in the stand pose
             registers = control_cycle(self.model, self.gait.stand_pose)
             self.clock.tick()
@@ -179,9 +191,13 @@ class BioloidEnv(gym.Env):
             raise RuntimeError(f"the episode has ended ({'fallen' if self._fallen else 'crossed'}): call reset()")
         a, bias = self._parse_action(action)
         phase = self.clock.phase
-        goals = self._goals(phase, a, bias)
+        # the gait's frames and cycles, or a start cycle's (GaitTable.start) early in the walk
+        _, phase_cycles, start = self.gait.cycle(self._steps)
+        self.clock.phase_cycles = phase_cycles
+        goals = self._goals(phase, a, bias, start)
         registers = None
-        for _ in range(self.gait.phase_cycles[phase - 1]):
+        self._steps += 1
+        for _ in range(phase_cycles[phase - 1]):
             registers = control_cycle(self.model, goals)
             self.clock.tick()
             if fallen_by_perceive(*registers):
@@ -205,17 +221,20 @@ class BioloidEnv(gym.Env):
         return BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
                           pose=self.gait.stand_pose, rng=self.np_random)
 
-    def _goals(self, phase: int, a: int, bias: tuple[int, ...]) -> list[int]:
-        """chain.goal_positions of the phase's keyframe and the action, memoised: a table
-        policy repeats the same (phase, action, bias) often, and the chain costs ~50 us."""
-        key = (phase, a, bias)
+    def _goals(self, phase: int, a: int, bias: tuple[int, ...], start: int | None = None) -> list[int]:
+        """chain.goal_positions of the phase's keyframe (start cycle `start`'s, or the gait's)
+        and the action, memoised: a table policy repeats the same (phase, action, bias) often,
+        and the chain costs ~50 us."""
+        key = (phase, a, bias, start)
         goals = self._goal_cache.get(key)
         if goals is None:
             if len(self._goal_cache) >= 4096:
                 self._goal_cache.clear()
             # chain.element_angles_cdeg with the gait's own action deltas
             theta = [d + b for d, b in zip(self.gait.action_delta_cdeg[a], bias)]
-            goals = chain.goal_positions(self.gait.keyframes[phase - 1], theta)
+            frames = self.gait.keyframes if start is None else \
+                (self.gait.start[start].keyframes or self.gait.keyframes)
+            goals = chain.goal_positions(frames[phase - 1], theta)
             self._goal_cache[key] = goals
         return goals
 

@@ -17,17 +17,15 @@ from typing import Callable
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from bipedq_core import chain
 from bipedq_core import messages as M
 from bipedq_core import profile as P
 from bipedq_core import task
-from sim2d.env import reward_eq9          # imported here, not on the first step: the gait waits
-from sim2d.terrain import SEESAW_FINISH_M  # for no import
+from sim2d.env import BIAS_LIMIT_CDEG, bioloid_spaces, reward_eq9  # imported here, not on the first
+from sim2d.terrain import SEESAW_FINISH_M                          # step: the gait waits for no import
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
-BIAS_LIMIT_CDEG = 3000.0          # the action space's bound, as sim2d.env's
 FIRST_REPORT_TIMEOUT_S = 5.0      # EPISODE_START -> the report of phase 1 (settling: 0.3 s of gait)
 START_ATTEMPTS = 3                # a first report lost on the link costs a restart, not the session
 REPORT_TIMEOUT_S = 2.0            # an answer -> the next report (a phase: 0.1-0.2 s of gait)
@@ -86,19 +84,7 @@ class RobotEnv(gym.Env):
         self.distance_probe = distance_m
         self.report_timeout_s = report_timeout_s
         self.robot_id = robot_id
-        self.action_space = spaces.Dict({
-            "action": spaces.Discrete(len(P.ACTIONS_NAMES)),
-            "bias_cdeg": spaces.Box(-BIAS_LIMIT_CDEG, BIAS_LIMIT_CDEG, (len(P.ELEMENTS_NAMES),), np.float32),
-        })
-        self.observation_space = spaces.Dict({
-            "forces_mN": spaces.Box(0, P.BUS_FORCE_SATURATED_MN, (8,), np.int32),
-            "zmp_dmm": spaces.Box(np.array([-_HALF_W, -_HALF_L], np.int32),
-                                  np.array([_HALF_W, _HALF_L], np.int32), (2,), np.int32),
-            "state": spaces.Discrete(P.STATE_STATE_COUNT),
-            "phase": spaces.Discrete(8),
-            "stage": spaces.Discrete(P.SEESAW_STAGE_COUNT),
-            "support_foot": spaces.Discrete(2),
-        })
+        self.observation_space, self.action_space = bioloid_spaces()   # sim2d's BioloidEnv's
         self.report: M.PhaseReport | None = None   # the report the last observation came from
         self.walking = False
         self.reports_seen = 0                      # every PHASE_REPORT taken (tests, logs)

@@ -75,14 +75,36 @@ def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, e
     return out
 
 
-@functools.lru_cache(maxsize=16)      # the same for every table judged on a terrain
+_CONSTANT_WALKS: dict[tuple[str, int, str], tuple] = {}   # the same for every table judged on a terrain
+
+
+def constant_walks(terrain: str, max_steps: int | None = None, sim: str = "sim2d",
+                   progress=None) -> tuple:
+    """The walks (bipedq.evaluate.EvalResult, by action) of the 16 paradigm actions, each held
+    constant with zero bias on the nominal robot, env seed 0, max_steps phases (default the
+    terrain's episode), in `sim`. Walked once per process; progress(actions) wraps the actions
+    when they are walked (a progress bar)."""
+    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    key = (terrain, max_steps, sim)
+    if key not in _CONSTANT_WALKS:
+        env = common.make_env(terrain, sim=sim)
+        actions = range(common.ACTIONS) if progress is None else progress(range(common.ACTIONS))
+        _CONSTANT_WALKS[key] = tuple(walk(constant_policy(a), env, terrain, 0, max_steps) for a in actions)
+    return _CONSTANT_WALKS[key]
+
+
+def best_constant(walks) -> int:
+    """The best of constant_walks(): crossing first, then phases walked, then distance (the
+    lower action on a tie)."""
+    return max(range(len(walks)), key=lambda a: (walks[a].crossed, walks[a].steps, walks[a].distance_m, -a))
+
+
 def best_constant_action(terrain: str, max_steps: int | None = None,
                          sim: str = "sim2d") -> tuple[int, "object"]:
     """(action, its walk) of the best paradigm action held constant on the nominal robot."""
-    env = common.make_env(terrain, sim=sim)
-    max_steps = max_steps or common.EPISODE_STEPS[terrain]
-    walks = [(a, walk(constant_policy(a), env, terrain, 0, max_steps)) for a in range(common.ACTIONS)]
-    return max(walks, key=lambda aw: (aw[1].crossed, aw[1].steps, aw[1].distance_m, -aw[0]))
+    walks = constant_walks(terrain, max_steps, sim)
+    action = best_constant(walks)
+    return action, walks[action]
 
 
 @functools.lru_cache(maxsize=16)      # a family is a frozen dataclass: hashable

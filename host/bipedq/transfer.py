@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bipedq import paths
-from bipedq.evaluate import EvalResult, constant_policy, evaluate_table, load_table, walk
+from bipedq.evaluate import EvalResult, evaluate_table, load_table
 from bipedq.learners import common
+from bipedq.robustness import constant_walks
 from bipedq_core import chain
 from bipedq_core import profile as P
 from bipedq_core import task
@@ -87,16 +88,9 @@ def train_tables(runs: Path, names: list[str], echo=print) -> None:
 # ---- the same inputs on both simulators ---------------------------------------------------
 
 def constants(terrain: str, sim: str, progress=None) -> list[EvalResult]:
-    """The 16 paradigm actions, each held constant with zero bias, nominal robot, env seed 0."""
-    env = common.make_env(terrain, sim=sim)
-    actions = range(common.ACTIONS) if progress is None else progress(range(common.ACTIONS))
-    return [walk(constant_policy(a), env, terrain, 0) for a in actions]
-
-
-def best_constant(results: list[EvalResult]) -> int:
-    """As bipedq.robustness.best_constant_action: crossing first, then phases, then distance."""
-    return max(range(len(results)), key=lambda a: (results[a].crossed, results[a].steps,
-                                                   results[a].distance_m, -a))
+    """The 16 paradigm actions, each held constant with zero bias, nominal robot, env seed 0:
+    the walks bipedq.robustness judges tables beside (walked once per process)."""
+    return list(constant_walks(terrain, sim=sim, progress=progress))
 
 
 @dataclass

@@ -66,3 +66,11 @@ def test_a_run_from_init_continues_exploration_from_the_init_runs_episodes(tmp_p
     assert log["epsilon"][0] == pytest.approx(common.greedy_probability(30, DAQ().config.decay_T), abs=1e-6)
     assert trainer.read_eval_log(tmp_path / "tuned" / "eval.csv")["episode"].size == 0
     assert (tmp_path / "tuned" / "table.bin").is_file()
+
+
+def test_the_robots_env_has_sim2ds_spaces():
+    # the learners run on the robot unchanged: RobotEnv's spaces are BioloidEnv's (one function)
+    from bipedq.robot_env import RobotEnv
+    from sim2d.env import BioloidEnv
+    robot, sim = RobotEnv(link=None), BioloidEnv("flat")
+    assert robot.observation_space == sim.observation_space and robot.action_space == sim.action_space

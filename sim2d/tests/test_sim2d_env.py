@@ -10,6 +10,7 @@ from bipedq_core import profile as P
 from bipedq_core import task
 from sim2d.env import BioloidEnv, in_stable_region, reward_eq9
 from sim2d.terrain import SEESAW_FINISH_M
+from sim_helpers import rollout
 
 ZERO_BIAS = np.zeros(7, np.float32)
 
@@ -26,24 +27,12 @@ def test_time_limits_are_the_papers_episode_lengths():
         assert gym.spec(f"sim2d/Bioloid{name}-v0").max_episode_steps == 100
 
 
-def _rollout(seed, actions, terrain="flat", noise=0.0):
-    env = BioloidEnv(terrain, sensor_noise_mN=noise)
-    obs, info = env.reset(seed=seed)
-    trace = [(obs["forces_mN"].tolist(), obs["state"], info["distance_m"])]
-    for a, bias in actions:
-        obs, r, term, trunc, info = env.step({"action": a, "bias_cdeg": bias})
-        trace.append((obs["forces_mN"].tolist(), obs["state"], obs["phase"], r, term, info["distance_m"]))
-        if term:
-            break
-    return trace
-
-
 def test_same_seed_and_actions_replay_identically_even_with_sensor_noise():
     rng = np.random.default_rng(5)
     actions = [(int(rng.integers(16)), rng.normal(0, 150, 7).astype(np.float32)) for _ in range(25)]
-    first = _rollout(3, actions, noise=50.0)
-    assert _rollout(3, actions, noise=50.0) == first
-    assert _rollout(4, actions, noise=50.0) != first  # the seed reaches the sensor noise
+    first = rollout(BioloidEnv, 3, actions, noise=50.0)
+    assert rollout(BioloidEnv, 3, actions, noise=50.0) == first
+    assert rollout(BioloidEnv, 4, actions, noise=50.0) != first  # the seed reaches the sensor noise
 
 
 def test_reset_rebuilds_the_world_so_a_second_episode_replays_the_first():

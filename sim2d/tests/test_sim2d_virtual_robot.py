@@ -4,66 +4,25 @@ import random
 import struct
 
 import pytest
-from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
+from dynamixel_sdk import COMM_SUCCESS
 
 from bipedq_core import profile as P
 from sim2d import dynamixel as D
 from sim2d.model import BipedModel, control_cycle
-from sim2d.virtual_robot import FOOT_IDS, VirtualRobot, open_pty
-
-
-# dynamixel-sdk waits 2 x its 16 ms USB latency timer (+2 ms) for a status packet. On a loaded
-# 2-core machine the virtual robot's thread can answer later than that (seen once in four
-# fresh-clone runs: COMM_RX_TIMEOUT on a foot read), as the firmware boards' bus timeout is
-# raised for the same reason (docs/architecture.md). 100 ms makes the wait about 0.2 s.
-SDK_LATENCY_TIMER_MS = 100
+from sim2d.virtual_robot import FOOT_IDS, VirtualRobot
+from sim_helpers import dynamixel_bus, retry, sync_write_goals, wait_cycles
 
 
 @pytest.fixture
 def bus(monkeypatch):
-    import dynamixel_sdk.port_handler
-    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", SDK_LATENCY_TIMER_MS)
-    master, slave, path = open_pty()
-    vr = VirtualRobot(master, terrain="flat", seed=0).start()
-    port = PortHandler(path)
-    assert port.openPort() and port.setBaudRate(P.BUS_BAUD)
-    yield vr, port, PacketHandler(1.0)
-    port.closePort()
-    vr.stop()
-    os.close(master)
-    os.close(slave)
-
-
-def sync_write_goals(port, ph, goals):
-    gsw = GroupSyncWrite(port, ph, P.BUS_ADDR_GOAL_POSITION, 2)
-    for i, g in enumerate(goals):
-        gsw.addParam(i + 1, bytes([g & 0xFF, g >> 8]))
-    assert gsw.txPacket() == COMM_SUCCESS
-
-
-def wait_cycles(vr, n):
-    import time
-    deadline = time.monotonic() + 10
-    while vr.cycles < n and time.monotonic() < deadline:
-        time.sleep(0.001)
-    assert vr.cycles == n
-
-
-def ping_with_retries(port, ph, dxl_id, attempts=3):
-    """dynamixel-sdk's ping waits ~34 ms for the reply (2 x its 16 ms latency timer); on a
-    loaded machine the virtual robot's thread can miss that once, so a client retries, as a
-    real bus master does. A silent device still fails every attempt."""
-    for _ in range(attempts):
-        model, result, error = ph.ping(port, dxl_id)
-        if result == COMM_SUCCESS:
-            break
-    return model, result, error
+    with dynamixel_bus(monkeypatch, terrain="flat", seed=0) as b:
+        yield b
 
 
 def test_every_device_answers_ping_with_its_model_number(bus):
     vr, port, ph = bus
     for dxl_id in list(range(1, 19)) + list(FOOT_IDS):
-        model, result, error = ping_with_retries(port, ph, dxl_id)
+        model, result, error = retry(lambda: ph.ping(port, dxl_id))
         assert result == COMM_SUCCESS and error == 0
         assert model == (P.BUS_SERVO_MODEL_NUMBER if dxl_id <= 18 else P.BUS_FOOT_MODEL_NUMBER)
 
@@ -114,10 +73,10 @@ def test_a_silenced_device_stops_answering(bus):
     vr.silence(FOOT_IDS[1])
     _, result, _ = ph.ping(port, FOOT_IDS[1])
     assert result != COMM_SUCCESS
-    _, result, _ = ping_with_retries(port, ph, FOOT_IDS[0])
+    _, result, _ = retry(lambda: ph.ping(port, FOOT_IDS[0]))
     assert result == COMM_SUCCESS
     vr.silence(FOOT_IDS[1], False)
-    assert ping_with_retries(port, ph, FOOT_IDS[1])[1] == COMM_SUCCESS
+    assert retry(lambda: ph.ping(port, FOOT_IDS[1]))[1] == COMM_SUCCESS
 
 
 def test_bad_requests_get_an_error_status(bus):

@@ -8,6 +8,7 @@ from gymnasium.utils.env_checker import check_env
 import sim2d
 import sim3d
 from sim3d.env import Bioloid3DEnv
+from sim_helpers import rollout
 
 ZERO_BIAS = np.zeros(7, np.float32)
 
@@ -28,25 +29,13 @@ def test_the_ids_time_limits_and_spaces_are_sim2ds():
     assert e3.action_space == e2.action_space
 
 
-def _rollout(seed, actions, terrain="flat", noise=0.0):
-    env = Bioloid3DEnv(terrain, sensor_noise_mN=noise)
-    obs, info = env.reset(seed=seed)
-    trace = [(obs["forces_mN"].tolist(), obs["state"], info["distance_m"])]
-    for a, bias in actions:
-        obs, r, term, trunc, info = env.step({"action": a, "bias_cdeg": bias})
-        trace.append((obs["forces_mN"].tolist(), obs["state"], obs["phase"], r, term, info["distance_m"]))
-        if term:
-            break
-    return trace
-
-
 def test_same_seed_and_actions_replay_identically_even_with_sensor_noise():
     rng = np.random.default_rng(5)
     actions = [(int(rng.integers(16)), rng.normal(0, 150, 7).astype(np.float32)) for _ in range(8)]
-    first = _rollout(3, actions, noise=50.0)
+    first = rollout(Bioloid3DEnv, 3, actions, noise=50.0)
     assert len(first) > 1
-    assert _rollout(3, actions, noise=50.0) == first
-    assert _rollout(4, actions, noise=50.0) != first  # the seed reaches the sensor noise
+    assert rollout(Bioloid3DEnv, 3, actions, noise=50.0) == first
+    assert rollout(Bioloid3DEnv, 4, actions, noise=50.0) != first  # the seed reaches the sensor noise
 
 
 def test_the_env_walks_sim3ds_model_not_sim2ds():
@@ -94,4 +83,4 @@ def test_a_gif_of_a_sim3d_walk_is_rendered_offscreen(tmp_path):
     with Image.open(out) as im:
         assert im.n_frames == 4 and im.size == (480, 360)
         im.seek(3)
-        assert len(set(im.convert("L").getdata())) > 8, "a blank frame"
+        assert len(im.convert("L").getcolors()) > 8, "a blank frame"   # distinct grey levels

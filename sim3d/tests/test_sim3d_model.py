@@ -15,7 +15,7 @@ from sim2d.robot import NOMINAL
 from sim3d import Sim3dError
 from sim3d import mjcf as X
 from sim3d.body import NOMINAL_BODY, RAD_PER_COUNT, Body3D
-from sim3d.model import SUBSTEPS, Bioloid3D, control_cycle, robot3d
+from sim3d.model import Bioloid3D, control_cycle, robot3d
 
 G = 9.81
 STAND = list(P.GAIT_STAND_POSE)

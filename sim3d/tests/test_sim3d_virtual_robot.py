@@ -1,60 +1,26 @@
 """The virtual Dynamixel robot serving sim3d's MuJoCo robot, driven by ROBOTIS's dynamixel-sdk:
 the same bus, the same lock-step, the same registers as the model serves."""
-import os
 import struct
-import time
 
 import pytest
-from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
+from dynamixel_sdk import COMM_SUCCESS
 
 from bipedq_core import profile as P
-from sim2d.virtual_robot import FOOT_IDS, VirtualRobot, open_pty
+from sim2d.virtual_robot import FOOT_IDS
 from sim3d.model import Bioloid3D
-
-SDK_LATENCY_TIMER_MS = 100      # as sim2d's virtual robot tests: a loaded 2-core machine
+from sim_helpers import dynamixel_bus, retry, sync_write_goals, wait_cycles
 
 
 @pytest.fixture
 def bus(monkeypatch):
-    import dynamixel_sdk.port_handler
-    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", SDK_LATENCY_TIMER_MS)
-    master, slave, path = open_pty()
-    vr = VirtualRobot(master, model=Bioloid3D("flat")).start()
-    port = PortHandler(path)
-    assert port.openPort() and port.setBaudRate(P.BUS_BAUD)
-    yield vr, port, PacketHandler(1.0)
-    port.closePort()
-    vr.stop()
-    os.close(master)
-    os.close(slave)
-
-
-def _retry(call, attempts=3):
-    for _ in range(attempts):
-        out = call()
-        if out[-2] == COMM_SUCCESS:
-            return out
-    return out
-
-
-def _sync_write_goals(port, ph, goals):
-    gsw = GroupSyncWrite(port, ph, P.BUS_ADDR_GOAL_POSITION, 2)
-    for i, g in enumerate(goals):
-        gsw.addParam(i + 1, bytes([g & 0xFF, g >> 8]))
-    assert gsw.txPacket() == COMM_SUCCESS
-
-
-def _wait_cycles(vr, n):
-    deadline = time.monotonic() + 10
-    while vr.cycles < n and time.monotonic() < deadline:
-        time.sleep(0.001)
-    assert vr.cycles == n
+    with dynamixel_bus(monkeypatch, model=Bioloid3D("flat")) as b:
+        yield b
 
 
 def test_every_device_answers_ping_with_its_model_number(bus):
     vr, port, ph = bus
     for dxl_id in list(range(1, 19)) + list(FOOT_IDS):
-        model, result, error = _retry(lambda: ph.ping(port, dxl_id))
+        model, result, error = retry(lambda: ph.ping(port, dxl_id))
         assert result == COMM_SUCCESS and error == 0
         assert model == (P.BUS_SERVO_MODEL_NUMBER if dxl_id <= 18 else P.BUS_FOOT_MODEL_NUMBER)
 
@@ -62,12 +28,12 @@ def test_every_device_answers_ping_with_its_model_number(bus):
 def test_a_sync_write_runs_one_period_of_sim3d_and_the_foot_boards_serve_its_forces(bus):
     vr, port, ph = bus
     for k in range(1, 4):
-        _sync_write_goals(port, ph, list(P.GAIT_STAND_POSE))
-        _wait_cycles(vr, k)
+        sync_write_goals(port, ph, list(P.GAIT_STAND_POSE))
+        wait_cycles(vr, k)
     assert vr.model.cycles == 3
     forces, pitch, roll = vr.model.foot_registers()
     for side, dxl_id in enumerate(FOOT_IDS):
-        data, result, error = _retry(lambda: ph.readTxRx(port, dxl_id, P.BUS_ADDR_FOOT_FORCES, P.BUS_FOOT_READ_BYTES))
+        data, result, error = retry(lambda: ph.readTxRx(port, dxl_id, P.BUS_ADDR_FOOT_FORCES, P.BUS_FOOT_READ_BYTES))
         assert result == COMM_SUCCESS and error == 0
         assert list(struct.unpack_from("<4H", bytes(data))) == forces[4 * side:4 * side + 4]
         assert struct.unpack_from("<hh", bytes(data), 8) == (pitch[side], roll[side])
@@ -81,5 +47,5 @@ def test_a_silenced_foot_board_stops_answering(bus):
     _, result, _ = ph.ping(port, FOOT_IDS[0])
     assert result != COMM_SUCCESS
     vr.silence(FOOT_IDS[0], False)
-    _, result, _ = _retry(lambda: ph.ping(port, FOOT_IDS[0]))
+    _, result, _ = retry(lambda: ph.ping(port, FOOT_IDS[0]))
     assert result == COMM_SUCCESS

@@ -36,6 +36,7 @@ def run(args) -> int:
     from bipedq import transfer as X
     from bipedq.errors import UserError
     from bipedq.learners import common
+    from bipedq.robustness import best_constant
 
     common.check_sim("sim3d")
     runs = Path(args.runs) if args.runs else paths.ROOT / "runs"
@@ -60,7 +61,7 @@ def run(args) -> int:
     print("the 16 constant gaits on each simulator")
     consts = {(t, s): X.constants(t, s, progress=lambda xs, t=t, s=s: tqdm(xs, desc=f"{s} {t}", unit="action"))
               for t in common.TERRAINS for s in X.SIMS}
-    best = {k: X.best_constant(v) for k, v in consts.items()}
+    best = {k: best_constant(v) for k, v in consts.items()}
     traces = {s: X.zmp_trace(s, best["flat", "sim2d"]) for s in X.SIMS}
     print("the sim2d tables on sim3d")
     rows = X.transfer(runs, names, firmware, progress=lambda xs: tqdm(xs, desc="tables", unit="table"))
