@@ -91,7 +91,7 @@ def c_messages(schema, schema_hash, frozen_hash):
          f"#define BQ_MAX_CHUNK {proto['max_chunk']}u", ""]
     for e in schema["enum"]:
         h.append(f"/* {e['description']} */")
-        h.append(f"typedef enum {{")
+        h.append("typedef enum {")
         for v in e["values"]:
             h.append(f"    BQ_{c_ident(e['name'])}_{c_ident(v['name'])} = {v['value']}, /* {v['description']} */")
         h.append(f"}} bq_{e['name']}_t;")
@@ -123,7 +123,7 @@ def c_messages(schema, schema_hash, frozen_hash):
         h.append(f"}} bq_msg_{m['name']}_t;")
         h.append(f"/* Writes the payload; returns its length (<= BQ_{c_ident(m['name'])}_MAX_SIZE). */")
         h.append(f"size_t bq_pack_{m['name']}(const bq_msg_{m['name']}_t *msg, uint8_t *payload);")
-        h.append(f"/* Decodes a payload; false when its length does not fit the message. */")
+        h.append("/* Decodes a payload; false when its length does not fit the message. */")
         h.append(f"BQ_CHECK bool bq_unpack_{m['name']}(const uint8_t *payload, size_t len, bq_msg_{m['name']}_t *msg);")
         h.append("")
     h += ["/* CRC extra folded into a frame's CRC: BQ_FROZEN_HASH for frozen messages,",
@@ -435,7 +435,7 @@ def c_table_layout(lay):
     h += ["", "/* Dimensions, from protocol/robot_profile.toml. */"]
     for name, (v, macro, path) in dims.items():
         h.append(f"#define BQ_TABLE_{c_ident(name)} {macro} /* {v}: {path} */")
-    h += ["", f"/* The header: offset and size of each field. */", f"#define BQ_TABLE_HEADER_BYTES {lay['header_bytes']}u"]
+    h += ["", "/* The header: offset and size of each field. */", f"#define BQ_TABLE_HEADER_BYTES {lay['header_bytes']}u"]
     for f in lay["header"]:
         n = c_ident(f["name"])
         h.append(f"#define BQ_TABLE_HDR_{n}_OFFSET {f['offset']}u /* {f['type']}: {f['description']} */")
@@ -460,9 +460,9 @@ def c_table_layout(lay):
           f"#define BQ_TABLE_{kn}_ENTRY_BYTES {SCALAR[k['type']][2]}u",
           f"#define BQ_TABLE_{kn}_BYTES({s_name}, {e_name}) \\",
           f"    (BQ_TABLE_{kn}_ENTRY_BYTES * (uint32_t)({s_name}) * (uint32_t)({e_name}))",
-          f"/* The whole file of E experiences and S KTL stages (0, or BQ_TABLE_KTL_STAGES). */",
-          f"#define BQ_TABLE_BYTES(experiences, stages) \\",
-          f"    (BQ_TABLE_HEADER_BYTES + BQ_TABLE_EXPERIENCE_BYTES * (uint32_t)(experiences) + \\",
+          "/* The whole file of E experiences and S KTL stages (0, or BQ_TABLE_KTL_STAGES). */",
+          "#define BQ_TABLE_BYTES(experiences, stages) \\",
+          "    (BQ_TABLE_HEADER_BYTES + BQ_TABLE_EXPERIENCE_BYTES * (uint32_t)(experiences) + \\",
           f"     BQ_TABLE_{kn}_BYTES(stages, experiences))", ""]
     h.append("/* The header holds each dimension in a field of its own; bq_profile.h and this file")
     h.append(" * come from the same profile. */")
