@@ -41,7 +41,7 @@ test-pio:
 	$(MAKE) -C firmware -f pio.mk test
 
 test-py:
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 demo: setup
 	$(VENV)/bin/bipedq demo --out out
