@@ -33,31 +33,69 @@ class GaitParams:
                                           # (toward the next support foot; None = lean_deg)
 
 
+def _ints(row) -> tuple[int, ...]:
+    return tuple(int(v) for v in row)
+
+
+def _check_frames(keyframes, phase_cycles, what: str) -> None:
+    n, servos = len(P.GAIT_PHASE_CYCLES), P.ROBOT_SERVO_COUNT
+    if len(keyframes) != n or any(len(f) != servos for f in keyframes):
+        raise ValueError(f"{what}keyframes needs {n} frames of {servos} counts")
+    if len(phase_cycles) != n or min(phase_cycles) < 1:
+        raise ValueError(f"{what}phase_cycles needs {n} positive counts, got {phase_cycles}")
+
+
+@dataclass(frozen=True)
+class StartCycle:
+    """One gait cycle of a gentler start (GaitTable.start): its own 7 keyframes and control
+    cycles of phases 1..7, None = the gait's. Start cycle 0 is phase 1 and the first run of
+    phases 2..7, start cycle k the k-th repeat of 2..7 (a later cycle's frame 1 is unused)."""
+    keyframes: tuple[tuple[int, ...], ...] | None = None
+    phase_cycles: tuple[int, ...] | None = None
+
+    def __post_init__(self):
+        if self.keyframes is not None:
+            object.__setattr__(self, "keyframes", tuple(_ints(f) for f in self.keyframes))
+        if self.phase_cycles is not None:
+            object.__setattr__(self, "phase_cycles", _ints(self.phase_cycles))
+        _check_frames(self.keyframes or P.GAIT_KEYFRAMES, self.phase_cycles or P.GAIT_PHASE_CYCLES,
+                      "a start cycle's ")
+
+
 @dataclass(frozen=True)
 class GaitTable:
     """The gait BioloidEnv walks (its `gait=`): the 7 phase keyframes and the stand pose (18
     goal counts each), the control cycles of phases 1..7 and the 16 paradigm actions' element
     deltas (cdeg, 7 each). `GaitTable.profile()` is the robot profile's [gait] and [actions];
-    `keyframes(GaitParams(...))` gives trial frames and stand pose to put in one."""
+    `keyframes(GaitParams(...))` gives trial frames and stand pose to put in one.
+
+    A gentler start, for sim2d experiments only (the firmware's gait has none): `start`, the
+    first gait cycles' own keyframes and phase cycles (StartCycle, one per cycle, then the
+    gait's), and `extra_settle_cycles`, stand-pose control cycles before the profile's
+    settle_cycles. The defaults (none, 0) are the firmware's gait."""
     keyframes: tuple[tuple[int, ...], ...]
     stand_pose: tuple[int, ...]
     phase_cycles: tuple[int, ...]
     action_delta_cdeg: tuple[tuple[int, ...], ...]
+    start: tuple[StartCycle, ...] = ()
+    extra_settle_cycles: int = 0
 
     def __post_init__(self):
-        ints = lambda row: tuple(int(v) for v in row)  # noqa: E731
+        ints = _ints
         # frozen, so normalised here once: keyframes() gives lists, the profile tuples
         object.__setattr__(self, "keyframes", tuple(ints(f) for f in self.keyframes))
         object.__setattr__(self, "stand_pose", ints(self.stand_pose))
         object.__setattr__(self, "phase_cycles", ints(self.phase_cycles))
         object.__setattr__(self, "action_delta_cdeg", tuple(ints(r) for r in self.action_delta_cdeg))
-        n, servos = len(P.GAIT_PHASE_CYCLES), P.ROBOT_SERVO_COUNT
-        if len(self.keyframes) != n or any(len(f) != servos for f in self.keyframes):
-            raise ValueError(f"keyframes needs {n} frames of {servos} counts")
+        object.__setattr__(self, "start", tuple(self.start))
+        servos = P.ROBOT_SERVO_COUNT
+        _check_frames(self.keyframes, self.phase_cycles, "")
         if len(self.stand_pose) != servos:
             raise ValueError(f"stand_pose needs {servos} counts, got {len(self.stand_pose)}")
-        if len(self.phase_cycles) != n or min(self.phase_cycles) < 1:
-            raise ValueError(f"phase_cycles needs {n} positive counts, got {self.phase_cycles}")
+        if not all(isinstance(c, StartCycle) for c in self.start):
+            raise ValueError("start needs sim2d.gait.StartCycle entries")
+        if int(self.extra_settle_cycles) != self.extra_settle_cycles or self.extra_settle_cycles < 0:
+            raise ValueError(f"extra_settle_cycles must be a count >= 0, got {self.extra_settle_cycles}")
         actions, elements = len(P.ACTIONS_NAMES), len(P.ELEMENTS_NAMES)
         if len(self.action_delta_cdeg) != actions or any(len(r) != elements for r in self.action_delta_cdeg):
             raise ValueError(f"action_delta_cdeg needs {actions} rows of {elements} deltas")
@@ -68,6 +106,15 @@ class GaitTable:
 
     def replace(self, **changes) -> "GaitTable":
         return dataclasses.replace(self, **changes)
+
+    def cycle(self, step: int) -> tuple[tuple[tuple[int, ...], ...], tuple[int, ...], int | None]:
+        """(keyframes, phase cycles, start cycle index or None) of the env step `step` (0 =
+        phase 1, 1..6 = phases 2..7 of the first cycle, 7..12 the second, ...)."""
+        k = max(step - 1, 0) // 6
+        if k >= len(self.start):
+            return self.keyframes, self.phase_cycles, None
+        c = self.start[k]
+        return c.keyframes or self.keyframes, c.phase_cycles or self.phase_cycles, k
 
 
 def leg_ik(dx_m: float, dz_m: float) -> tuple[float, float, float]:
