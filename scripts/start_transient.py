@@ -1,0 +1,162 @@
+"""Does a gentler gait start make the robot family walk? (issue 11, sim2d only)
+
+On the bioloid family the open-loop gait falls in its start transient: a robot either falls
+in the second gait cycle (phases 8-9) or walks all 300 phases. This walks the 16 paradigm
+actions, each held constant, on the held-out robots (seed 0) under start variants a real gait
+engine uses, each a sim2d.gait.GaitTable (its `start` cycles and `extra_settle_cycles`, which
+only sim2d has; the firmware's gait is the default, `base`):
+
+- settle: 2x and 4x the profile's settle_cycles in the stand pose before phase 1;
+- ramp: the first one to three gait cycles with a shorter step and/or smaller lean
+  (sim2d.gait.keyframes(GaitParams(...)) for those cycles' frames), then the gait's;
+- start lean: phase 1's lean (GaitParams.start_lean_deg) smaller or larger;
+- slow: more control cycles for phase 1 and/or the phases of the first gait cycle.
+
+For each variant it prints the best constant action (most robots walking 300 phases, then mean
+distance), its robots and mean distance, the same for SE_short, E_short and N_long, and how
+many of the 16 constants walk the nominal robot (the learnability bar: a start that lets every
+action walk makes the task no learning problem).
+
+    nice .venv/bin/python scripts/start_transient.py                 # all variants, ~10 min
+    nice .venv/bin/python scripts/start_transient.py --only base ramp_step_2
+"""
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import numpy as np
+
+from bipedq_core import profile as P
+from bipedq_core import task
+from sim2d import gait as G
+from sim2d.env import BioloidEnv
+from sim2d.family import load_family
+
+BASE = G.GaitParams()
+WATCH = {"SE_short": 14, "E_short": 0, "N_long": 5}
+
+
+def frames(**changes) -> tuple[tuple[int, ...], ...]:
+    """The 7 keyframes of the default gait parameters with `changes` (GaitParams fields)."""
+    f, _ = G.keyframes(G.GaitParams(**{**BASE.__dict__, **changes}))
+    return tuple(tuple(r) for r in f)
+
+
+def ramp(steps=(), leans=()) -> tuple[G.StartCycle, ...]:
+    """Start cycles with step length and lean scaled (fractions of the gait's) cycle by cycle."""
+    n = max(len(steps), len(leans))
+    steps = tuple(steps) + (1.0,) * (n - len(steps))
+    leans = tuple(leans) + (1.0,) * (n - len(leans))
+    return tuple(G.StartCycle(keyframes=frames(step_m=BASE.step_m * s, lean_deg=BASE.lean_deg * l,
+                                               double_lean_deg=None))
+                 for s, l in zip(steps, leans))
+
+
+def slow(phase1: int, first: int | None = None) -> tuple[G.StartCycle, ...]:
+    cycles = list(P.GAIT_PHASE_CYCLES)
+    cycles[0] = phase1
+    if first is not None:
+        cycles[1:] = [first] * 6
+    return (G.StartCycle(phase_cycles=tuple(cycles)),)
+
+
+def variants() -> dict[str, G.GaitTable]:
+    base = G.GaitTable.profile()
+    settle = P.GAIT_SETTLE_CYCLES
+    v = {"base": base,
+         "settle_2x": base.replace(extra_settle_cycles=settle),
+         "settle_4x": base.replace(extra_settle_cycles=3 * settle)}
+    for name, kw in {
+        "ramp_step_1/2": dict(steps=(0.5,)),
+        "ramp_step_1/3,2/3": dict(steps=(1 / 3, 2 / 3)),
+        "ramp_step_0,1/3,2/3": dict(steps=(0.0, 1 / 3, 2 / 3)),
+        "ramp_lean_2/3": dict(leans=(2 / 3,)),
+        "ramp_lean_4/3": dict(leans=(4 / 3,)),
+        "ramp_both_1/3,2/3": dict(steps=(1 / 3, 2 / 3), leans=(2 / 3, 5 / 6)),
+    }.items():
+        v[name] = base.replace(start=ramp(**kw))
+    for lean in (1.5, 2.0, 3.0, 3.5, 4.5):
+        v[f"start_lean_{lean:g}"] = base.replace(keyframes=frames(start_lean_deg=lean))
+    v["slow_phase1_40"] = base.replace(start=slow(40))
+    v["slow_phase1_60"] = base.replace(start=slow(60))
+    v["slow_first_cycle_15"] = base.replace(start=slow(20, 15))
+    v["slow_phase1_40_first_20"] = base.replace(start=slow(40, 20))
+    return v
+
+
+def walk(env, action: int, robot, max_steps: int) -> tuple[int, float]:
+    """(phases walked, distance m) of `action` held constant, zero bias."""
+    env.reset(seed=0, options=None if robot is None else {"robot": robot})
+    env_action = {"action": action, "bias_cdeg": np.zeros(len(P.ELEMENTS_NAMES))}
+    steps, info = 0, {"distance_m": 0.0}
+    while steps < max_steps:
+        _, _, ended, _, info = env.step(env_action)
+        steps += 1
+        if ended:
+            break
+    return steps, float(info["distance_m"])
+
+
+def measure(job):
+    """One (variant, action) on the held-out robots and on the nominal robot."""
+    name, table, action, count, seed, max_steps, family = job
+    env = BioloidEnv("flat", gait=table)
+    robots = load_family(family).held_out(count, seed)
+    walks = [walk(env, action, r, max_steps) for r in robots]
+    nominal = walk(env, action, None, max_steps)
+    return name, action, walks, nominal
+
+
+def run(jobs, workers: int):
+    if workers <= 1:
+        return [measure(j) for j in jobs]
+    # one extra process: the worker takes every other job, this process the rest
+    with mp.get_context("fork").Pool(workers - 1) as pool:
+        theirs = pool.map_async(measure, jobs[1::2], chunksize=1)
+        mine = [measure(j) for j in jobs[0::2]]
+        out = theirs.get()
+    return mine + out
+
+
+def summary(walks, max_steps):
+    full = sum(s >= max_steps for s, _ in walks)
+    return full, float(np.mean([d for _, d in walks]))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", default="bioloid")
+    ap.add_argument("--robots", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0, help="held-out stream seed")
+    ap.add_argument("--workers", type=int, default=2, help="processes, this one included (max 2)")
+    ap.add_argument("--only", nargs="*", help="variant names (default all)")
+    args = ap.parse_args(argv)
+    max_steps = task.EPISODE_STEPS["flat"]
+    table = variants()
+    names = args.only or list(table)
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise SystemExit(f"unknown variant(s) {unknown}; known: {list(table)}")
+    print(f"{args.robots} held-out robots of {args.family!r} (seed {args.seed}), flat, {max_steps} phases, "
+          "16 constant actions per variant")
+    print(f"{'variant':<26} {'best constant':<14} {'robots':>6} {'mean m':>7}   "
+          + "   ".join(f"{k:>12}" for k in WATCH) + "   nominal walks")
+    for name in names:
+        t0 = time.time()
+        jobs = [(name, table[name], a, args.robots, args.seed, max_steps, args.family)
+                for a in range(len(P.ACTIONS_NAMES))]
+        res = sorted(run(jobs, min(2, args.workers)), key=lambda r: r[1])
+        scores = {a: summary(w, max_steps) for _, a, w, _ in res}
+        nominal_walks = sum(n[0] >= max_steps for _, _, _, n in res)
+        best = max(scores, key=lambda a: (scores[a][0], scores[a][1], -a))
+        watch = "   ".join(f"{scores[a][0]:>2}/{args.robots} {scores[a][1]:.2f}m" for a in WATCH.values())
+        print(f"{name:<26} {P.ACTIONS_NAMES[best]:<14} {scores[best][0]:>3}/{args.robots} "
+              f"{scores[best][1]:>6.2f}   {watch}   {nominal_walks:>2}/16   ({time.time() - t0:.0f} s)",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
