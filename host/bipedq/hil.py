@@ -25,6 +25,8 @@ import tty
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from bipedq import paths
 from bipedq.errors import UserError
 from bipedq.faultproxy import FaultProxy, FaultSpec
@@ -113,15 +115,24 @@ def _virtual_robot_main(conn, terrain: str, seed: int, robot_params=None, sim: s
         elif cmd == "silence":
             vr.silence(arg[0])
             conn.send(True)
-        elif cmd == "reset":  # back to the start pose, terrain unchanged: the model rebuilt
+        elif cmd == "reset":  # back to the start pose, terrain unchanged: the model rebuilt,
+            # its sensor noise drawn from arg[0] (the episode's noise seed)
             time.sleep(RESET_QUIET_S)  # a SYNC_WRITE still on the bus lands before the rebuild
-            vr.replace_model(robot_model(sim, terrain, seed, robot_params) or
-                             BipedModel(terrain, seed=seed, robot=robot_params or NOMINAL))
+            noise_seed = arg[0] if arg else seed
+            vr.replace_model(robot_model(sim, terrain, noise_seed, robot_params) or
+                             BipedModel(terrain, seed=noise_seed, robot=robot_params or NOMINAL))
             distance_m.clear()
             conn.send(True)
         elif cmd == "stop":
             conn.send(True)
             return
+
+
+def episode_noise_seed(seed: int, episode: int) -> int:
+    """The virtual robot's sensor-noise seed for one episode (VirtualRobotProcess.reset): from
+    the rig's seed and the episode number, so runs are reproducible. The model the rig starts
+    with (before any reset: the parity walks) draws from `seed` itself."""
+    return int(np.random.SeedSequence([seed, episode, 3]).generate_state(1)[0])
 
 
 class VirtualRobotProcess:
@@ -130,6 +141,8 @@ class VirtualRobotProcess:
     serves the bus (sim2d, or sim3d's MuJoCo robot)."""
 
     def __init__(self, terrain: str, seed: int, robot_params=None, sim: str = "sim2d"):
+        self.seed = seed
+        self.resets = 0       # episodes begun by reset(): the next reset's episode is resets + 1
         ctx = mp.get_context("spawn")
         self._ask_lock = threading.Lock()
         self._conn, child = ctx.Pipe()
@@ -163,10 +176,14 @@ class VirtualRobotProcess:
     def silence(self, device_id: int) -> None:
         self._ask("silence", device_id)
 
-    def reset(self) -> None:
+    def reset(self, episode: int | None = None) -> None:
         """The robot back in its start pose on the same terrain (its model rebuilt; distances
-        count from here). Put the firmware in IDLE first: no SYNC_WRITE may land meanwhile."""
-        self._ask("reset")
+        count from here) for `episode` (default: this rig's resets counted, 1, 2, ...). Its
+        sensor noise is drawn afresh for each episode, as sim2d draws it at each reset, from
+        episode_noise_seed(seed, episode): two episodes' noise differ, a run repeated draws
+        the same. Put the firmware in IDLE first: no SYNC_WRITE may land meanwhile."""
+        self.resets += 1
+        self._ask("reset", episode_noise_seed(self.seed, self.resets if episode is None else episode))
 
     def close(self) -> None:
         try:
