@@ -10,6 +10,8 @@ in a row), and the distance after (the final table's greedy walk on that robot, 
 of the last 5 training episodes).
 
     .venv/bin/python scripts/learn_on_robot.py --robots 0 1 --sim3d --episodes 50 --out /tmp/lor
+    .venv/bin/python scripts/learn_on_robot.py --firmware qemu --robots 1 --episodes 50 \
+        --init-runs 'runs/flat_{algo}_family' --out /tmp/lorq/a   # the QEMU image, in real time
 """
 from __future__ import annotations
 
@@ -23,6 +25,11 @@ import numpy as np
 
 STEADY_EPISODES = 5
 MAX_STEPS = 300
+# EPISODE_START.wait_ms is a u8 (protocol/messages.toml): 255 ms at most. The virtual robot is
+# lock-stepped (a held phase start sends no SYNC_WRITE, so the model does not move while the
+# firmware waits): a long wait costs wall time only, never the walk. 250 ms leaves room for a
+# loaded host (docs/learning_on_robot.md, "Through the firmware in QEMU").
+DEFAULT_WAIT_MS = 250
 
 
 def prepare_init(run_dir: Path, out: Path) -> Path:
@@ -47,8 +54,32 @@ def steady_from(steps: list[int]) -> int | None:
     return None
 
 
+class TimedLink:
+    """The RobotLink, timing the host's turnaround: from a PHASE_REPORT taken to the
+    PHASE_ACTION sent (the part of the firmware's wait that the host spends)."""
+
+    def __init__(self, link):
+        self._link = link
+        self._report_s: float | None = None
+        self.turnaround_ms: list[float] = []
+
+    def __getattr__(self, name):
+        return getattr(self._link, name)
+
+    def phase_report(self, *a, **kw):
+        report = self._link.phase_report(*a, **kw)
+        if report is not None:
+            self._report_s = time.monotonic()
+        return report
+
+    def phase_action(self, *a, **kw):
+        if self._report_s is not None:
+            self.turnaround_ms.append(1000.0 * (time.monotonic() - self._report_s))
+        return self._link.phase_action(*a, **kw)
+
+
 def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: int, out: Path,
-              hyper_overrides: dict | None = None) -> dict:
+              hyper_overrides: dict | None = None, wait_ms: int = DEFAULT_WAIT_MS) -> dict:
     from bipedq.evaluate import evaluate_table
     from bipedq.hil import HilRig, wait_active
     from bipedq.learners import trainer
@@ -65,8 +96,9 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
                 robot_params=robot, sim=sim) as rig, rig.link() as link:
         ack = link.upload_table((init / "table.bin").read_bytes())
         wait_active(link, ack.active_generation)
-        train_on_robot(cfg, out, link, rig_reset(rig, link), distance_m=rig.robot.distance_after,
-                       progress=False, wait_ms=250, robot_id=f"hil:{firmware}", generation=2)
+        timed = TimedLink(link)
+        train_on_robot(cfg, out, timed, rig_reset(rig, link), distance_m=rig.robot.distance_after,
+                       progress=False, wait_ms=wait_ms, robot_id=f"hil:{firmware}", generation=2)
     wall_s = time.monotonic() - t0
     log = trainer.read_log(out / "log.csv")
     after = evaluate_table(read_table_file(out / "table.bin"), "flat", seed=0, max_steps=MAX_STEPS,
@@ -74,9 +106,22 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
     steps = [int(s) for s in log["steps"]]
     return {"algo": algo, "steps": steps, "distance_m": [round(float(d), 4) for d in log["distance_m"]],
             "fallback_steps": int(log["fallback_steps"].sum()), "steady_from": steady_from(steps),
+            "fallback_per_episode": [int(f) for f in log["fallback_steps"]], "wait_ms": wait_ms,
+            "full_episodes": sum(s >= MAX_STEPS for s in steps),
+            "turnaround_ms": turnaround_summary(timed.turnaround_ms, wait_ms),
             "greedy_before": {"steps": before.steps, "distance_m": round(before.distance_m, 4)},
             "greedy_after": {"steps": after.steps, "distance_m": round(after.distance_m, 4)},
             "last5_distance_m": round(float(np.mean(log["distance_m"][-5:])), 4), "wall_s": round(wall_s, 1)}
+
+
+def turnaround_summary(ms: list[float], wait_ms: int) -> dict:
+    """The host's turnarounds (report taken -> answer sent): median, 99th percentile, max, and
+    how many exceeded the wait (each such one is a fallback)."""
+    if not ms:
+        return {}
+    a = np.asarray(ms)
+    return {"n": len(ms), "median": round(float(np.median(a)), 2), "p99": round(float(np.percentile(a, 99)), 2),
+            "max": round(float(a.max()), 1), "over_wait": int((a >= wait_ms).sum())}
 
 
 def main() -> int:
@@ -92,8 +137,13 @@ def main() -> int:
                     "trained over the family)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a learner parameter of the init run (e.g. alpha=0.1)")
+    ap.add_argument("--wait-ms", type=int, default=DEFAULT_WAIT_MS,
+                    help=f"EPISODE_START.wait_ms: how long a phase start waits for the host's answer "
+                    f"(1..255, default {DEFAULT_WAIT_MS})")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    if not 1 <= args.wait_ms <= 255:
+        ap.error("--wait-ms must be within 1..255 (EPISODE_START.wait_ms is a u8; 0 would mean the 20 ms default)")
     from bipedq.learners.common import load_robot_family
     family = load_robot_family("bioloid")
     held_out = family.held_out(max(args.robots, default=0) + 1, args.held_out_seed)
@@ -107,8 +157,10 @@ def main() -> int:
     for name, robot, sim in targets:
         for algo in args.algos:
             tag = f"{name.replace(' ', '_')}_{algo}"
-            r = fine_tune(args.firmware, algo, inits[algo], robot, sim, args.episodes, args.out / tag, overrides)
+            r = fine_tune(args.firmware, algo, inits[algo], robot, sim, args.episodes, args.out / tag, overrides,
+                          args.wait_ms)
             r["robot"] = name
+            r["firmware"] = args.firmware
             results.append(r)
             print(json.dumps({k: v for k, v in r.items() if k not in ("steps", "distance_m")}), flush=True)
             (args.out / "results.json").write_text(json.dumps(results, indent=1))
