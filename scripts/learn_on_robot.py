@@ -114,6 +114,18 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
             "last5_distance_m": round(float(np.mean(log["distance_m"][-5:])), 4), "wall_s": round(wall_s, 1)}
 
 
+def greedy_draws(table_path: Path, robot, sim: str, draws: int) -> dict:
+    """The table's greedy walk on `robot` over `draws` sensor-noise draws (evaluate_table seeds
+    0..draws-1): how many walk all MAX_STEPS phases, the phases of each, the mean distance. On a
+    robot without noise (sim3d's nominal) every draw walks the same."""
+    from bipedq.evaluate import evaluate_table
+    from bipedq.tablefile import read_table_file
+    table = read_table_file(table_path)
+    rs = [evaluate_table(table, "flat", seed=k, max_steps=MAX_STEPS, robot=robot, sim=sim) for k in range(draws)]
+    return {"full": sum(r.steps >= MAX_STEPS for r in rs), "of": draws, "steps": [r.steps for r in rs],
+            "mean_m": round(float(np.mean([r.distance_m for r in rs])), 4)}
+
+
 def turnaround_summary(ms: list[float], wait_ms: int) -> dict:
     """The host's turnarounds (report taken -> answer sent): median, 99th percentile, max, and
     how many exceeded the wait (each such one is a fallback)."""
@@ -140,6 +152,11 @@ def main() -> int:
     ap.add_argument("--wait-ms", type=int, default=DEFAULT_WAIT_MS,
                     help=f"EPISODE_START.wait_ms: how long a phase start waits for the host's answer "
                     f"(1..255, default {DEFAULT_WAIT_MS})")
+    ap.add_argument("--draws", type=int, default=0, metavar="N",
+                    help="also walk the init and the final table greedily over N noise draws (in the "
+                    "simulator, after the runs; with --evaluate only, of runs already in --out)")
+    ap.add_argument("--evaluate", action="store_true",
+                    help="no fine-tuning: only the --draws evaluation of the runs in --out")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     if not 1 <= args.wait_ms <= 255:
@@ -150,6 +167,16 @@ def main() -> int:
     targets = [(f"bioloid held-out {i}", held_out[i], "sim2d") for i in args.robots]
     if args.sim3d:
         targets.append(("sim3d nominal", None, "sim3d"))
+    if args.evaluate:
+        for name, robot, sim in targets:
+            for algo in args.algos:
+                run = args.out / f"{name.replace(' ', '_')}_{algo}"
+                if not (run / "table.bin").is_file():
+                    continue
+                print(json.dumps({"robot": name, "algo": algo, "draws": args.draws,
+                                  "before": greedy_draws(args.out / f"init_{algo}" / "table.bin", robot, sim, args.draws),
+                                  "after": greedy_draws(run / "table.bin", robot, sim, args.draws)}), flush=True)
+        return 0
     inits = {algo: prepare_init(Path(args.init_runs.format(algo=algo)), args.out / f"init_{algo}")
              for algo in args.algos}
     overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
@@ -161,6 +188,9 @@ def main() -> int:
                           args.wait_ms)
             r["robot"] = name
             r["firmware"] = args.firmware
+            if args.draws:
+                r["greedy_draws"] = {"before": greedy_draws(inits[algo] / "table.bin", robot, sim, args.draws),
+                                     "after": greedy_draws(args.out / tag / "table.bin", robot, sim, args.draws)}
             results.append(r)
             print(json.dumps({k: v for k, v in r.items() if k not in ("steps", "distance_m")}), flush=True)
             (args.out / "results.json").write_text(json.dumps(results, indent=1))
