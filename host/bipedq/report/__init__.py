@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from bipedq import paths
+
 from . import figures as _figures
 from . import markdown as _markdown
 from . import metrics, runs as _runs
@@ -29,10 +31,18 @@ def write_report(schedule: Schedule, runs: Path, doc: Path, figures: Path, wall_
     results = compute(data)
     drawn = _figures.draw(results, data, Path(figures))
     rel = os.path.relpath(figures, Path(doc).parent)
-    Path(doc).write_text(_markdown.render(results, data, drawn, rel, wall_s, command))
+    Path(doc).write_text(_markdown.render(results, data, drawn, rel, wall_s, command,
+                                          on_robot=on_robot_section(Path(doc))))
     rob = results.robustness
     return {"caq_vs_daq": results.gain, "full": results.full, "verdicts": results.verdicts,
             "robustness": {n: v.met for n, v in rob.verdicts.items()} if rob else {}}
+
+
+def on_robot_section(doc: Path) -> list[str]:
+    """The section quoted from docs/learning_on_robot.md (its marked experiments), for `doc`."""
+    source = paths.ROOT / "docs" / "learning_on_robot.md"
+    text = source.read_text() if source.is_file() else None
+    return _markdown.on_robot_lines(text, os.path.relpath(source, Path(doc).resolve().parent))
 
 
 __all__ = ["CAQ_EXPERIMENTS", "DIFFERENCES", "EXPERIENCES", "FULL", "KTL_EPISODES", "LAST_POLICY_EPISODES",

@@ -38,6 +38,12 @@ DIFFERENCES = [
     "- The paper shows one run per curve; we show the mean and spread of several seeds.",
 ]
 ROBUSTNESS_TITLE = "Robustness: robots that are not the model"
+# Issue 14's experiments are not trained by `bipedq report` (they walk the firmware in QEMU, in
+# real time: hours): docs/learning_on_robot.md keeps them by hand, between pairs of these
+# markers, and the report quotes those parts, so regenerating docs/replication.md keeps them.
+ON_ROBOT_TITLE = "Learning on the robot (issue 14)"
+ON_ROBOT_BEGIN = "<!-- replication.md: begin -->"
+ON_ROBOT_END = "<!-- replication.md: end -->"
 
 
 def _met(ok) -> str:
@@ -115,8 +121,36 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
     return lines
 
 
+def on_robot_lines(source: str | None, link: str = "learning_on_robot.md") -> list[str]:
+    """The section on learning on the robot: the parts of docs/learning_on_robot.md (`source`,
+    its text; None when it is missing) between ON_ROBOT_BEGIN and ON_ROBOT_END markers, in
+    order, quoted as they are kept there, under a level-2 heading (their own headings moved
+    below it); `link` is that file relative to the report."""
+    lines = [f"## {ON_ROBOT_TITLE}", ""]
+    parts: list[str] = []
+    at = 0
+    while source:
+        begin = source.find(ON_ROBOT_BEGIN, at)
+        end = source.find(ON_ROBOT_END, begin + 1) if begin >= 0 else -1
+        if begin < 0 or end < 0:
+            break
+        parts.append(source[begin + len(ON_ROBOT_BEGIN):end].strip("\n"))
+        at = end + len(ON_ROBOT_END)
+    if not parts:
+        return lines + [f"The experiments are in [{link}]({link}).", ""]
+    body = "\n\n".join(parts).splitlines()
+    levels = [len(x) - len(x.lstrip("#")) for x in body if x.startswith("#")]
+    shift = max(0, 3 - min(levels)) if levels else 0
+    body = ["#" * shift + x if x.startswith("#") else x for x in body]
+    return lines + [f"Quoted from [{link}]({link}), where it is kept with the earlier native and sim2d "
+                    "figures (these runs are not part of `bipedq report`: they walk the firmware in real "
+                    "time).", ""] + body + [""]
+
+
 def render(results: Results, data: RunData, figures: dict[str, str], rel_figures: str,
-           wall_s: float | None, command: str) -> str:
+           wall_s: float | None, command: str, on_robot: list[str] | None = None) -> str:
+    """on_robot: the lines of the section on learning on the robot (on_robot_lines), placed
+    before the figures; None leaves it out."""
     from sim2d.terrain import SEESAW_FINISH_M as finish_m
     schedule, seeds = data.schedule, data.seeds
     dist, full = results.distance, results.full
@@ -216,6 +250,7 @@ def render(results: Results, data: RunData, figures: dict[str, str], rel_figures
     lines += [""]
     if results.robustness is not None:
         lines += robustness_lines(results.robustness)
+    lines += on_robot or []
     lines += ["## Figures", ""]
     for fname, title in figures.items():
         lines += [f"### {title}", "", f"![{title}]({rel_figures}/{fname})", ""]
