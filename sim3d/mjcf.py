@@ -23,6 +23,14 @@ feet touch the ground only through them, so each pad's contact force is its sens
 of a pad-sized patch (condim 4), MuJoCo's default soft contact (20 ms time constant, critically
 damped: about 0.4 mm of sink under the standing robot); elliptic friction cones (the true cone,
 and measured 9% faster here than the pyramid).
+
+Integrator: MuJoCo's Euler, implicit in the joints' damping (its default eulerdamp). The only
+velocity-dependent forces here are the hinges' damping (the servos' back-EMF, the seesaw's
+damper): the motors are pure torques, there is no tendon, fluid or velocity actuator. So Euler
+integrates the same system as implicitfast (implicit in all velocity-dependent forces but the
+Coriolis ones), and here to the same last bit (the constant gaits of every terrain and a robot
+family's robots walk identically), 3.6% faster (it skips implicitfast's velocity derivatives).
+A velocity-dependent actuator added to the model would need implicitfast back.
 """
 from __future__ import annotations
 
@@ -309,7 +317,7 @@ def mjcf(robot: Robot3D, scene: Scene) -> str:
     actuators = "".join(f'<motor name="{j.name}" joint="{j.name}" gear="1"/>' for j in SERVOS_IN_TREE_ORDER)
     return f"""<mujoco model="bioloid3d">
 <compiler angle="radian" autolimits="true"/>
-<option timestep="{TIMESTEP_S}" integrator="implicitfast" cone="elliptic" gravity="{_f(*robot.gravity_m_s2)}"/>
+<option timestep="{TIMESTEP_S}" integrator="Euler" cone="elliptic" gravity="{_f(*robot.gravity_m_s2)}"/>
 <default><geom contype="0" conaffinity="0"/></default>
 <asset>{asset}</asset>
 <worldbody>

@@ -38,8 +38,16 @@ inertias are sim3d's own boxes.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import glob
+import hashlib
 import math
+import os
+import shutil
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -56,6 +64,154 @@ CONTROL_PERIOD_S = P.ROBOT_CONTROL_PERIOD_MS / 1000.0
 SUBSTEPS = round(CONTROL_PERIOD_S / X.TIMESTEP_S)
 _CDEG_PER_RAD = 18000.0 / math.pi
 _SAT = P.BUS_FORCE_SATURATED_MN
+
+
+# ---- the servo bank's physics steps and the foot boards in C (optional, bit-identical) ----
+# The Python path's servo torques (four numpy calls on 18 servos per physics step), mj_step calls
+# and foot-board arithmetic were about a quarter of a control period's time; the same arithmetic
+# in C (no FMA contraction, so the same doubles; libm's asin, as Python's math.asin), calling
+# MuJoCo's own mj_step, takes a fraction of that. Built once with
+# the system C compiler into the user's cache and loaded with cffi, as sim2d's hot path is;
+# without a compiler, cffi or MuJoCo's shared library (or with SIM3D_PURE_PYTHON=1) the Python
+# path runs, with the same results (sim3d/tests/test_sim3d_model.py compares them bit for bit).
+# MuJoCo's warnings (an unstable step, a full contact buffer) are the same on both paths; a fatal
+# mju_error inside the C steps, which the bindings would raise as mujoco.FatalError, ends the
+# process instead (none arises in this model's steps).
+_SERVO_STEPS_H = """
+typedef void (*sim3d_mj_step_fn)(const void *m, void *d);
+typedef struct {
+    sim3d_mj_step_fn step;   /* MuJoCo's mj_step */
+    const void *m;           /* mjModel * */
+    void *d;                 /* mjData * */
+    const double *q;         /* the servo hinges' qpos, tree order */
+    double *torque;          /* their actuators' ctrl */
+    const double *gain;      /* the AX-12's reading gain per slot, counts/rad */
+    const double *goal_index;
+    const double *table;     /* the torque tables, rows in tree order, flattened */
+    long long table_size;
+    int n;
+} sim3d_servos;
+void sim3d_servo_steps(const sim3d_servos *s, int steps);
+typedef struct {
+    const double *sd;        /* sensordata: 8 touch, then the feet's frame x and y axes */
+    const double *gain_mN_per_N, *offset_mN, *gain, *noise;
+    int ideal, noisy, vertical;
+    double saturated_mN, cdeg_per_rad;
+    long long mN[8], pitch[2], roll[2];
+} sim3d_boards;
+void sim3d_read_boards(sim3d_boards *b);
+"""
+_SERVO_STEPS_C = """
+/* Bioloid3D._servo_torques then mj_step, `steps` times: numpy's
+   take((goal_index - q * gain).astype(intp), mode="clip") element by element. */
+void sim3d_servo_steps(const sim3d_servos *s, int steps) {
+    for (int k = 0; k < steps; k++) {
+        for (int i = 0; i < s->n; i++) {
+            double x = s->goal_index[i] - s->q[i] * s->gain[i];
+            long long j = (long long)x;
+            if (j < 0) j = 0;
+            else if (j >= s->table_size) j = s->table_size - 1;
+            s->torque[i] = s->table[j];
+        }
+        s->step(s->m, s->d);
+    }
+}
+
+#include <math.h>
+
+/* _tilt_cdeg */
+static long long tilt_cdeg(double sin_tilt, double cdeg_per_rad) {
+    double x = asin(sin_tilt < -1.0 ? -1.0 : (sin_tilt > 1.0 ? 1.0 : sin_tilt)) * cdeg_per_rad;
+    return x >= 0 ? (long long)(x + 0.5) : -(long long)(-x + 0.5);
+}
+
+/* Bioloid3D._read_registers with a force quantum of 1 mN: the forces, and the tilts if gravity
+   is vertical (else Python takes them from gravity's direction). */
+void sim3d_read_boards(sim3d_boards *b) {
+    const double *sd = b->sd;
+    for (int i = 0; i < 8; i++) {
+        double f;
+        if (b->ideal) {
+            f = sd[i] * 1000.0;
+        } else {
+            f = sd[i] * b->gain_mN_per_N[i] + b->offset_mN[i];
+            if (b->noisy) f += b->noise[i] * b->gain[i];
+        }
+        b->mN[i] = f <= 0 ? 0 : (f >= b->saturated_mN ? (long long)b->saturated_mN : (long long)(f + 0.5));
+    }
+    if (!b->vertical) return;
+    b->pitch[0] = tilt_cdeg(sd[10], b->cdeg_per_rad);
+    b->pitch[1] = tilt_cdeg(sd[16], b->cdeg_per_rad);
+    b->roll[0] = tilt_cdeg(sd[13], b->cdeg_per_rad);
+    b->roll[1] = tilt_cdeg(sd[19], b->cdeg_per_rad);
+}
+"""
+_SERVO_STEPS_CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math"]
+
+
+def _build_dir() -> Path:
+    """Outside the checkout: $SIM3D_BUILD_DIR, else the user cache, else the temp dir."""
+    if os.environ.get("SIM3D_BUILD_DIR"):
+        return Path(os.environ["SIM3D_BUILD_DIR"])
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        if os.access(cache, os.W_OK):
+            return cache / "bipedq-sim3d"
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / "bipedq-sim3d"
+
+
+def _build_servo_steps() -> Path | None:
+    """The library, compiled once per source (keyed by its hash, written atomically so
+    concurrent processes never load a half-written file); None without a compiler."""
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        return None
+    source = _SERVO_STEPS_H + _SERVO_STEPS_C
+    tag = hashlib.sha256((source + " ".join(_SERVO_STEPS_CFLAGS)).encode()).hexdigest()[:16]
+    build_dir = _build_dir()
+    target = build_dir / f"sim3d_servos_{tag}.so"
+    if target.exists():
+        return target
+    build_dir.mkdir(parents=True, exist_ok=True)
+    fd, c_path = tempfile.mkstemp(dir=build_dir, suffix=".c")
+    with os.fdopen(fd, "w") as f:
+        f.write(source)
+    fd, tmp = tempfile.mkstemp(dir=build_dir, suffix=".so")
+    os.close(fd)
+    try:
+        subprocess.run([cc, *_SERVO_STEPS_CFLAGS, "-o", tmp, c_path, "-lm"], check=True,
+                       capture_output=True, timeout=60)
+        os.replace(tmp, target)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    finally:
+        for leftover in (tmp, c_path):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
+    return target
+
+
+@functools.lru_cache(maxsize=1)
+def _servo_steps():
+    """(ffi, lib, mj_step) of the C servo steps, or None for the Python path."""
+    if os.environ.get("SIM3D_PURE_PYTHON") == "1":
+        return None
+    try:
+        import cffi
+        here = os.path.dirname(mujoco.__file__)
+        libmujoco = sorted(glob.glob(os.path.join(here, "libmujoco.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+        path = _build_servo_steps()
+        if path is None or not libmujoco:
+            return None
+        ffi = cffi.FFI()
+        ffi.cdef(_SERVO_STEPS_H + "void mj_step(const void *m, void *d);")
+        mj = ffi.dlopen(libmujoco[0])   # the library the bindings loaded: the same mj_step
+        return ffi, ffi.dlopen(str(path)), mj.mj_step
+    except Exception:  # any build or load problem: the Python path is always there
+        return None
 
 
 def robot3d(robot: RobotParams = NOMINAL, body: Body3D = NOMINAL_BODY) -> X.Robot3D:
@@ -114,12 +270,13 @@ def _tilt_cdeg(sin_tilt: float) -> int:
 class Bioloid3D:
     """One robot (RobotParams: its differences from the nominal robot) on a terrain, in MuJoCo.
     `rng` (or `seed`) draws the force sensors' noise. latency_s overrides the profile's
-    servo_latency_us (the command latency of the servos)."""
+    servo_latency_us (the command latency of the servos). accelerated=False runs the servos'
+    physics steps in Python even where the C ones are available (the same results)."""
 
     def __init__(self, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
                  robot: RobotParams = NOMINAL, pose: tuple[int, ...] | None = None,
                  rng: np.random.Generator | None = None, body: Body3D = NOMINAL_BODY,
-                 latency_s: float | None = None):
+                 latency_s: float | None = None, accelerated: bool = True):
         slope = T.slope_for(terrain, slope_deg)
         self.terrain_name = terrain
         self.robot = robot
@@ -141,6 +298,8 @@ class Bioloid3D:
         self._step = 0
         self.goals = list(pose)
         self._goal_index = self._goal_index_of(pose)
+        self._boards = None
+        self._c = self._c_servo_steps() if accelerated else None
         self._place(pose)
         self.cycles = 0
         # One control period of contact before anyone looks, so the foot boards serve a
@@ -199,6 +358,35 @@ class Bioloid3D:
         self._noise_mN = noise if noise.any() else None
         self._quantum = robot.force_quantum_mN
 
+    def _c_servo_steps(self):
+        """(lib, struct) of the C servo steps over this model's MjData, or None. The struct's
+        goal_index points at self._goal_index_c, which follows self._goal_index. Also sets
+        self._boards: (lib, struct, unpack) of the C foot boards where they apply (a force
+        quantum of 1 mN), else None."""
+        self._boards = None
+        hot = _servo_steps()
+        if hot is None:
+            return None
+        ffi, lib, mj_step = hot
+        ptr = lambda a: ffi.cast("double *", a.ctypes.data)  # noqa: E731
+        if self._quantum == 1:
+            b = ffi.new("sim3d_boards *")
+            self._noise_c = np.zeros(8)
+            b.sd, b.gain_mN_per_N, b.offset_mN = ptr(self.d.sensordata), ptr(self._gain_mN_per_N), ptr(self._offset_mN)
+            b.gain, b.noise = ptr(self._gain), ptr(self._noise_c)
+            b.noisy, b.vertical = self._noise_mN is not None, self._gravity_vertical
+            b.ideal = self._ideal_sensors and not b.noisy
+            b.saturated_mN, b.cdeg_per_rad = _SAT, _CDEG_PER_RAD
+            self._boards = lib, b, ffi.unpack
+        self._goal_index_c = self._goal_index.copy()
+        s = ffi.new("sim3d_servos *")
+        s.step, s.m, s.d = mj_step, ffi.cast("void *", self.m._address), ffi.cast("void *", self.d._address)
+        s.q, s.torque = ptr(self._q), ptr(self._ctrl)
+        s.gain, s.goal_index = ptr(self._reading_gain), ptr(self._goal_index_c)
+        s.table, s.table_size = ptr(self._torque_of_error), self._torque_of_error.size
+        s.n = len(self._q)
+        return lib, s
+
     def _angles_of(self, goals) -> np.ndarray:
         """The joint angles these goals turn the servos to (calibration offsets included)."""
         return self._sign * (np.asarray(goals, dtype=float) + self._offset - CENTRE_COUNT) * RAD_PER_COUNT
@@ -253,20 +441,28 @@ class Bioloid3D:
     def step_control_period(self) -> None:
         """Advance one control period (SUBSTEPS physics steps, the servos' torques computed at
         the start of each) and read the foot boards."""
-        m, d, pending, ctrl = self.m, self.d, self._pending, self._ctrl
-        q, gain, torque_of_error, intp = self._q, self._reading_gain, self._torque_of_error, np.intp
-        for now in range(self._step, self._step + SUBSTEPS):
-            if pending and pending[0][0] < now + 1:  # a goal arrives within this step
-                torque = self._servo_torques(self._goal_index)
-                while pending and pending[0][0] < now + 1:
-                    due, goal_index = pending.pop(0)
-                    late = max(0.0, due - now)
-                    torque = late * torque + (1.0 - late) * self._servo_torques(goal_index)
-                    self._goal_index = goal_index
-                ctrl[:] = torque
-            else:  # _servo_torques, inlined: this line runs 300 times per simulated second
-                torque_of_error.take((self._goal_index - q * gain).astype(intp), out=ctrl, mode="clip")
-            mujoco.mj_step(m, d)
+        m, d, pending, ctrl, c = self.m, self.d, self._pending, self._ctrl, self._c
+        if c is not None and not pending:  # the usual period: no goal arrives, all of it in C
+            c[0].sim3d_servo_steps(c[1], SUBSTEPS)
+        else:
+            q, gain, torque_of_error, intp = self._q, self._reading_gain, self._torque_of_error, np.intp
+            for now in range(self._step, self._step + SUBSTEPS):
+                if pending and pending[0][0] < now + 1:  # a goal arrives within this step
+                    torque = self._servo_torques(self._goal_index)
+                    while pending and pending[0][0] < now + 1:
+                        due, goal_index = pending.pop(0)
+                        late = max(0.0, due - now)
+                        torque = late * torque + (1.0 - late) * self._servo_torques(goal_index)
+                        self._goal_index = goal_index
+                    if c is not None:
+                        self._goal_index_c[:] = self._goal_index
+                    ctrl[:] = torque
+                    mujoco.mj_step(m, d)
+                elif c is not None:
+                    c[0].sim3d_servo_steps(c[1], 1)
+                else:  # _servo_torques, inlined: this line runs 300 times per simulated second
+                    torque_of_error.take((self._goal_index - q * gain).astype(intp), out=ctrl, mode="clip")
+                    mujoco.mj_step(m, d)
         self._step += SUBSTEPS
         self.cycles += 1
         noise = None if self._noise_mN is None else self.rng.normal(0.0, self._noise_mN)
@@ -278,6 +474,15 @@ class Bioloid3D:
         return self.d.sensordata[:8]
 
     def _read_registers(self, noise):
+        if self._boards is not None:
+            lib, b, unpack = self._boards
+            if noise is not None:
+                self._noise_c[:] = noise
+            lib.sim3d_read_boards(b)
+            if b.vertical:
+                return unpack(b.mN, 8), unpack(b.pitch, 2), unpack(b.roll, 2)
+            fr, lr, fl, ll = (self.d.sensordata[8:20].reshape(4, 3) @ self._up).tolist()
+            return unpack(b.mN, 8), [_tilt_cdeg(fr), _tilt_cdeg(fl)], [_tilt_cdeg(lr), _tilt_cdeg(ll)]
         sd = self.d.sensordata
         if self._ideal_sensors and noise is None:
             forces = (sd[:8] * 1000.0).tolist()

@@ -137,6 +137,33 @@ def test_the_same_seed_and_robot_give_identical_registers():
     assert stand(other, 30) != runs[0][0][:30]  # the seed draws the sensor noise
 
 
+
+@pytest.mark.parametrize("terrain, robot", [
+    ("flat", NOMINAL),
+    ("seesaw", NOMINAL.replace("sensors.noise_mN", 30.0).replace("sensors.gain", 1.05)),
+    ("uphill", NOMINAL.replace("floor.tilt_deg", 0.3).replace("servos.offset_counts", 2)),
+])
+def test_the_c_servo_steps_move_and_read_the_robot_exactly_as_the_python_path(terrain, robot):
+    """sim3d.model's optional C path (servo torques, mj_step, foot boards) is the Python path's
+    arithmetic: the same registers and the same state to the last bit, goals changing with the
+    command latency falling inside and across physics steps."""
+    c = Bioloid3D(terrain, seed=3, robot=robot)
+    if c._c is None:
+        pytest.skip("no C compiler or cffi: the Python path runs alone")
+    py = Bioloid3D(terrain, seed=3, robot=robot, accelerated=False)
+    theta = chain.element_angles_cdeg(5, [0] * 7)
+    for k in range(120):
+        goals = chain.goal_positions(P.GAIT_KEYFRAMES[(k // 8) % 7], theta)
+        assert control_cycle(c, goals) == control_cycle(py, goals)
+    assert np.array_equal(c.d.qpos, py.d.qpos) and np.array_equal(c.d.qvel, py.d.qvel)
+    for latency_s in (0.0, 0.0045):     # a goal due at a step's start, and one mid-step
+        c, py = Bioloid3D(latency_s=latency_s), Bioloid3D(latency_s=latency_s, accelerated=False)
+        for k in range(40):
+            goals = chain.goal_positions(P.GAIT_KEYFRAMES[(k // 4) % 7], theta)
+            assert control_cycle(c, goals) == control_cycle(py, goals)
+        assert np.array_equal(c.d.qpos, py.d.qpos)
+
+
 # ---- the AX-12A ----
 def test_a_servo_follows_a_goal_step_at_no_more_than_its_no_load_speed_and_settles_on_it():
     """The right shoulder (an arm swinging forward) given +200 counts (58.6 deg): the torque

@@ -58,9 +58,25 @@ def _walk(cycles: int, per_phase, per_cycle, restart) -> float:
     return spent / done
 
 
-def run(args) -> int:
+def _env_s_per_cycle(env, action: int, cycles: int) -> float:
+    """Seconds per control cycle of env.step on `action` (one gait phase per step) over at least
+    `cycles` control cycles, resetting (untimed) at each episode's end."""
     import numpy as np
+    act = {"action": action, "bias_cdeg": np.zeros(7, np.float32)}
+    spent, done = 0.0, 0
+    env.reset(seed=0)
+    while done < cycles:
+        before = env.model.cycles
+        t0 = time.process_time()
+        _, _, term, _, _ = env.step(act)
+        spent += time.process_time() - t0
+        done += max(1, env.model.cycles - before)
+        if term:
+            env.reset(seed=0)  # resets are not timed
+    return spent / done
 
+
+def run(args) -> int:
     from sim2d import model as M
     from sim2d.env import BioloidEnv, fallen_by_perceive
 
@@ -94,18 +110,7 @@ def run(args) -> int:
     model_s = _walk(cycles, model_phase, model_cycle, new_model)
 
     env = BioloidEnv("flat")
-    act = {"action": action, "bias_cdeg": np.zeros(7, np.float32)}
-    env_time, env_cycles = 0.0, 0
-    env.reset(seed=0)
-    while env_cycles < cycles:
-        before = env.model.cycles
-        t0 = time.process_time()
-        _, _, term, _, _ = env.step(act)
-        env_time += time.process_time() - t0
-        env_cycles += env.model.cycles - before
-        if term:
-            env.reset(seed=0)  # resets are not timed
-    env_s = env_time / env_cycles
+    env_s = _env_s_per_cycle(env, action, cycles)
 
     bodies = len(env.model.sag.space.bodies) + len(env.model.lat.space.bodies)
     path = "C hot path" if env.model.accelerated else "pure Python"
@@ -128,7 +133,6 @@ def run(args) -> int:
 
 def _sim3d(cycles: int, goals, action: int, period_s: float, sim2d_model_s: float) -> None:
     """sim3d's model and env on the same open-loop gait, as multiples of real time and of sim2d."""
-    import numpy as np
     try:
         from sim3d.env import Bioloid3DEnv
         from sim3d.model import Bioloid3D, control_cycle
@@ -144,19 +148,7 @@ def _sim3d(cycles: int, goals, action: int, period_s: float, sim2d_model_s: floa
         return fallen_by_perceive(*control_cycle(st["m"], st["g"]))
 
     model_s = _walk(cycles, model_phase, model_cycle, lambda: {"m": Bioloid3D("flat")})
-    env = Bioloid3DEnv("flat")
-    act = {"action": action, "bias_cdeg": np.zeros(7, np.float32)}
-    env_time, env_cycles = 0.0, 0
-    env.reset(seed=0)
-    while env_cycles < cycles:
-        before = env.model.cycles
-        t0 = time.process_time()
-        _, _, term, _, _ = env.step(act)
-        env_time += time.process_time() - t0
-        env_cycles += max(1, env.model.cycles - before)
-        if term:
-            env.reset(seed=0)
-    env_s = env_time / env_cycles
+    env_s = _env_s_per_cycle(Bioloid3DEnv("flat"), action, cycles)
     print(f"  sim3d model (MuJoCo control_cycle):   {model_s * 1e6:6.1f} us/cycle = "
           f"{period_s / model_s:5.0f}x real time = {model_s / sim2d_model_s:4.1f}x sim2d's model")
     print(f"  sim3d env step:                       {env_s * 1e6:6.1f} us/cycle = "
