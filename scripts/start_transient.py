@@ -231,6 +231,41 @@ def after_fall(action: int, count: int, seed: int, family: str, max_steps: int) 
           f"35 deg when the gait walks on, {falls - down} stay upright through {max_steps} phases")
 
 
+def train_daq(episodes: int, debounce: int, out: str, count: int, seed: int, family: str,
+              max_steps: int) -> None:
+    """One short DAQ run over the family as configs/flat_daq_family.toml (SE_short prior,
+    alpha 0.1, decay_T scaled 300 per 2500 episodes) on DebouncedEnv, judged on the held-out
+    robots on the same env beside SE_short held constant."""
+    from bipedq.evaluate import load_table, table_policy
+    from bipedq.learners import trainer
+    cfg = trainer.RunConfig(algo="daq", terrain="flat", episodes=episodes, seed=0,
+                            robots=family, hyper={"alpha": 0.1, "prior_action": 14,
+                                                  "decay_T": 300.0 * episodes / 2500})
+    factory = lambda terrain, lam: DebouncedEnv(terrain, reward_lambda=lam, robots=family,  # noqa: E731
+                                                debounce=debounce)
+    trainer.train(cfg, out, progress=False, env_factory=factory)
+    table = load_table(out)
+    env = DebouncedEnv("flat", debounce=debounce)
+    robots = load_family(family).held_out(count, seed)
+    policy = table_policy(table)
+    rows = {"DAQ table": [], "SE_short": []}
+    for r in robots:
+        obs, _ = env.reset(seed=0, options={"robot": r})
+        steps, info = 0, {"distance_m": 0.0}
+        while steps < max_steps:
+            _, action = policy(obs)
+            obs, _, ended, _, info = env.step(action)
+            steps += 1
+            if ended:
+                break
+        rows["DAQ table"].append((steps, float(info["distance_m"])))
+        rows["SE_short"].append(walk(env, 14, r, max_steps))
+    for name, w in rows.items():
+        full, mean = summary(w, max_steps)
+        print(f"{name:<10} (debounce {debounce}, {episodes} episodes): {full}/{count} walk {max_steps} "
+              f"phases, mean {mean:.2f} m", flush=True)
+
+
 def summary(walks, max_steps):
     full = sum(s >= max_steps for s, _ in walks)
     return full, float(np.mean([d for _, d in walks]))
@@ -250,8 +285,15 @@ def main(argv=None) -> int:
                          "firmware's rule) or the torso past 35 deg")
     ap.add_argument("--after-fall", type=int, metavar="ACTION",
                     help="instead: ACTION on the base gait with the fall rule ignored (is it a fall?)")
+    ap.add_argument("--train-daq", type=int, metavar="EPISODES",
+                    help="instead: a short DAQ run over the family on the --debounce env, judged "
+                         "on the held-out robots (--out DIR)")
+    ap.add_argument("--out", default="runs/start_transient_daq")
     args = ap.parse_args(argv)
     max_steps = task.EPISODE_STEPS["flat"]
+    if args.train_daq is not None:
+        train_daq(args.train_daq, args.debounce, args.out, args.robots, args.seed, args.family, max_steps)
+        return 0
     if args.after_fall is not None:
         after_fall(args.after_fall, args.robots, args.seed, args.family, max_steps)
         return 0
