@@ -29,8 +29,8 @@ velocity-dependent forces here are the hinges' damping (the servos' back-EMF, th
 damper): the motors are pure torques, there is no tendon, fluid or velocity actuator. So Euler
 integrates the same system as implicitfast (implicit in all velocity-dependent forces but the
 Coriolis ones), and here to the same last bit (the constant gaits of every terrain and a robot
-family's robots walk identically), 3.6% faster (it skips implicitfast's velocity derivatives).
-A velocity-dependent actuator added to the model would need implicitfast back.
+family's robots walk identically), in 3.6% fewer instructions (it skips implicitfast's velocity
+derivatives). A velocity-dependent actuator added to the model would need implicitfast back.
 """
 from __future__ import annotations
 
