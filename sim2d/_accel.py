@@ -17,39 +17,41 @@ _SOURCE = Path(__file__).with_name("_sensors.c")
 _HEADER = _SOURCE.with_name("_sensors.h")   # the C declarations, also the cffi cdef
 
 
-def _build_dir() -> Path:
-    """Outside the checkout: $SIM2D_BUILD_DIR, else the user cache, else the temp dir."""
-    if os.environ.get("SIM2D_BUILD_DIR"):
-        return Path(os.environ["SIM2D_BUILD_DIR"])
+def build_dir(name: str, env_var: str) -> Path:
+    """Outside the checkout: $env_var, else the user cache, else the temp dir."""
+    if os.environ.get(env_var):
+        return Path(os.environ[env_var])
     cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     try:
         cache.mkdir(parents=True, exist_ok=True)
         if os.access(cache, os.W_OK):
-            return cache / "bipedq-sim2d"
+            return cache / name
     except OSError:
         pass
-    return Path(tempfile.gettempdir()) / "bipedq-sim2d"
+    return Path(tempfile.gettempdir()) / name
 
 
 # Same floating-point results as CPython's: no contraction into FMA, no fast-math.
 _CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math"]
 
 
-def _build() -> Path | None:
+def build_library(source: Path, header: Path, stem: str, where: Path) -> Path | None:
+    """source (which includes header) compiled to where/stem_TAG.so, TAG the hash of both and
+    the flags, written atomically; None without a compiler or if it does not compile. sim3d's
+    servo steps are built by this too."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         return None
-    src = _SOURCE.read_bytes() + _HEADER.read_bytes()
+    src = source.read_bytes() + header.read_bytes()
     tag = hashlib.sha256(src + " ".join(_CFLAGS).encode()).hexdigest()[:16]
-    build_dir = _build_dir()
-    target = build_dir / f"sim2d_sensors_{tag}.so"
+    target = where / f"{stem}_{tag}.so"
     if target.exists():
         return target
-    build_dir.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=build_dir, suffix=".so")
+    where.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=where, suffix=".so")
     os.close(fd)
     try:
-        subprocess.run([cc, *_CFLAGS, "-o", tmp, str(_SOURCE), "-lm"], check=True,
+        subprocess.run([cc, *_CFLAGS, "-o", tmp, str(source), "-lm"], check=True,
                        capture_output=True, timeout=60)
         os.replace(tmp, target)
     except (OSError, subprocess.SubprocessError):
@@ -66,7 +68,7 @@ def load():
         return None
     try:
         import cffi
-        path = _build()
+        path = build_library(_SOURCE, _HEADER, "sim2d_sensors", build_dir("bipedq-sim2d", "SIM2D_BUILD_DIR"))
         if path is None:
             return None
         ffi = cffi.FFI()

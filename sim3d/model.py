@@ -40,12 +40,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import glob
-import hashlib
 import math
 import os
-import shutil
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -54,6 +50,7 @@ import numpy as np
 
 from bipedq_core import chain
 from bipedq_core import profile as P
+from sim2d._accel import build_dir, build_library
 from sim2d.robot import NOMINAL, RobotParams
 
 from . import mjcf as X
@@ -77,121 +74,8 @@ _SAT = P.BUS_FORCE_SATURATED_MN
 # MuJoCo's warnings (an unstable step, a full contact buffer) are the same on both paths; a fatal
 # mju_error inside the C steps, which the bindings would raise as mujoco.FatalError, ends the
 # process instead (none arises in this model's steps).
-_SERVO_STEPS_H = """
-typedef void (*sim3d_mj_step_fn)(const void *m, void *d);
-typedef struct {
-    sim3d_mj_step_fn step;   /* MuJoCo's mj_step */
-    const void *m;           /* mjModel * */
-    void *d;                 /* mjData * */
-    const double *q;         /* the servo hinges' qpos, tree order */
-    double *torque;          /* their actuators' ctrl */
-    const double *gain;      /* the AX-12's reading gain per slot, counts/rad */
-    const double *goal_index;
-    const double *table;     /* the torque tables, rows in tree order, flattened */
-    long long table_size;
-    int n;
-} sim3d_servos;
-void sim3d_servo_steps(const sim3d_servos *s, int steps);
-typedef struct {
-    const double *sd;        /* sensordata: 8 touch, then the feet's frame x and y axes */
-    const double *gain_mN_per_N, *offset_mN, *gain, *noise;
-    int ideal, noisy, vertical;
-    double saturated_mN, cdeg_per_rad;
-    long long mN[8], pitch[2], roll[2];
-} sim3d_boards;
-void sim3d_read_boards(sim3d_boards *b);
-"""
-_SERVO_STEPS_C = """
-/* Bioloid3D._servo_torques then mj_step, `steps` times: numpy's
-   take((goal_index - q * gain).astype(intp), mode="clip") element by element. */
-void sim3d_servo_steps(const sim3d_servos *s, int steps) {
-    for (int k = 0; k < steps; k++) {
-        for (int i = 0; i < s->n; i++) {
-            double x = s->goal_index[i] - s->q[i] * s->gain[i];
-            long long j = (long long)x;
-            if (j < 0) j = 0;
-            else if (j >= s->table_size) j = s->table_size - 1;
-            s->torque[i] = s->table[j];
-        }
-        s->step(s->m, s->d);
-    }
-}
-
-#include <math.h>
-
-/* _tilt_cdeg */
-static long long tilt_cdeg(double sin_tilt, double cdeg_per_rad) {
-    double x = asin(sin_tilt < -1.0 ? -1.0 : (sin_tilt > 1.0 ? 1.0 : sin_tilt)) * cdeg_per_rad;
-    return x >= 0 ? (long long)(x + 0.5) : -(long long)(-x + 0.5);
-}
-
-/* Bioloid3D._read_registers with a force quantum of 1 mN: the forces, and the tilts if gravity
-   is vertical (else Python takes them from gravity's direction). */
-void sim3d_read_boards(sim3d_boards *b) {
-    const double *sd = b->sd;
-    for (int i = 0; i < 8; i++) {
-        double f;
-        if (b->ideal) {
-            f = sd[i] * 1000.0;
-        } else {
-            f = sd[i] * b->gain_mN_per_N[i] + b->offset_mN[i];
-            if (b->noisy) f += b->noise[i] * b->gain[i];
-        }
-        b->mN[i] = f <= 0 ? 0 : (f >= b->saturated_mN ? (long long)b->saturated_mN : (long long)(f + 0.5));
-    }
-    if (!b->vertical) return;
-    b->pitch[0] = tilt_cdeg(sd[10], b->cdeg_per_rad);
-    b->pitch[1] = tilt_cdeg(sd[16], b->cdeg_per_rad);
-    b->roll[0] = tilt_cdeg(sd[13], b->cdeg_per_rad);
-    b->roll[1] = tilt_cdeg(sd[19], b->cdeg_per_rad);
-}
-"""
-_SERVO_STEPS_CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math"]
-
-
-def _build_dir() -> Path:
-    """Outside the checkout: $SIM3D_BUILD_DIR, else the user cache, else the temp dir."""
-    if os.environ.get("SIM3D_BUILD_DIR"):
-        return Path(os.environ["SIM3D_BUILD_DIR"])
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        if os.access(cache, os.W_OK):
-            return cache / "bipedq-sim3d"
-    except OSError:
-        pass
-    return Path(tempfile.gettempdir()) / "bipedq-sim3d"
-
-
-def _build_servo_steps() -> Path | None:
-    """The library, compiled once per source (keyed by its hash, written atomically so
-    concurrent processes never load a half-written file); None without a compiler."""
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        return None
-    source = _SERVO_STEPS_H + _SERVO_STEPS_C
-    tag = hashlib.sha256((source + " ".join(_SERVO_STEPS_CFLAGS)).encode()).hexdigest()[:16]
-    build_dir = _build_dir()
-    target = build_dir / f"sim3d_servos_{tag}.so"
-    if target.exists():
-        return target
-    build_dir.mkdir(parents=True, exist_ok=True)
-    fd, c_path = tempfile.mkstemp(dir=build_dir, suffix=".c")
-    with os.fdopen(fd, "w") as f:
-        f.write(source)
-    fd, tmp = tempfile.mkstemp(dir=build_dir, suffix=".so")
-    os.close(fd)
-    try:
-        subprocess.run([cc, *_SERVO_STEPS_CFLAGS, "-o", tmp, c_path, "-lm"], check=True,
-                       capture_output=True, timeout=60)
-        os.replace(tmp, target)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    finally:
-        for leftover in (tmp, c_path):
-            if os.path.exists(leftover):
-                os.unlink(leftover)
-    return target
+_SERVO_STEPS_C = Path(__file__).with_name("_servos.c")
+_SERVO_STEPS_H = _SERVO_STEPS_C.with_name("_servos.h")   # the C declarations, also the cffi cdef
 
 
 @functools.lru_cache(maxsize=1)
@@ -203,11 +87,12 @@ def _servo_steps():
         import cffi
         here = os.path.dirname(mujoco.__file__)
         libmujoco = sorted(glob.glob(os.path.join(here, "libmujoco.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib")))
-        path = _build_servo_steps()
+        path = build_library(_SERVO_STEPS_C, _SERVO_STEPS_H, "sim3d_servos",
+                             build_dir("bipedq-sim3d", "SIM3D_BUILD_DIR"))
         if path is None or not libmujoco:
             return None
         ffi = cffi.FFI()
-        ffi.cdef(_SERVO_STEPS_H + "void mj_step(const void *m, void *d);")
+        ffi.cdef(_SERVO_STEPS_H.read_text() + "void mj_step(const void *m, void *d);")
         mj = ffi.dlopen(libmujoco[0])   # the library the bindings loaded: the same mj_step
         return ffi, ffi.dlopen(str(path)), mj.mj_step
     except Exception:  # any build or load problem: the Python path is always there

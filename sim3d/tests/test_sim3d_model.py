@@ -148,6 +148,7 @@ def test_the_c_servo_steps_move_and_read_the_robot_exactly_as_the_python_path(te
     arithmetic: the same registers and the same state to the last bit, goals changing with the
     command latency falling inside and across physics steps."""
     c = Bioloid3D(terrain, seed=3, robot=robot)
+    assert c._c is not None, "the C servo steps did not build or load (a C compiler and cffi are installed here)"
     if c._c is None:
         pytest.skip("no C compiler or cffi: the Python path runs alone")
     py = Bioloid3D(terrain, seed=3, robot=robot, accelerated=False)
