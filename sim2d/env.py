@@ -192,9 +192,9 @@ class BioloidEnv(gym.Env):
         a, bias = self._parse_action(action)
         phase = self.clock.phase
         # the gait's frames and cycles, or a start cycle's (GaitTable.start) early in the walk
-        _, phase_cycles, start = self.gait.cycle(self._steps)
+        frames, phase_cycles, start = self.gait.cycle(self._steps)
         self.clock.phase_cycles = phase_cycles
-        goals = self._goals(phase, a, bias, start)
+        goals = self._goals(phase, a, bias, frames, start)
         registers = None
         self._steps += 1
         for _ in range(phase_cycles[phase - 1]):
@@ -221,10 +221,10 @@ class BioloidEnv(gym.Env):
         return BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
                           pose=self.gait.stand_pose, rng=self.np_random)
 
-    def _goals(self, phase: int, a: int, bias: tuple[int, ...], start: int | None = None) -> list[int]:
-        """chain.goal_positions of the phase's keyframe (start cycle `start`'s, or the gait's)
-        and the action, memoised: a table policy repeats the same (phase, action, bias) often,
-        and the chain costs ~50 us."""
+    def _goals(self, phase: int, a: int, bias: tuple[int, ...], frames=None, start: int | None = None) -> list[int]:
+        """chain.goal_positions of the phase's keyframe in `frames` (GaitTable.cycle's: start
+        cycle `start`'s, or the gait's when None) and the action, memoised: a table policy
+        repeats the same (phase, action, bias) often, and the chain costs ~50 us."""
         key = (phase, a, bias, start)
         goals = self._goal_cache.get(key)
         if goals is None:
@@ -232,8 +232,7 @@ class BioloidEnv(gym.Env):
                 self._goal_cache.clear()
             # chain.element_angles_cdeg with the gait's own action deltas
             theta = [d + b for d, b in zip(self.gait.action_delta_cdeg[a], bias)]
-            frames = self.gait.keyframes if start is None else \
-                (self.gait.start[start].keyframes or self.gait.keyframes)
+            frames = frames or self.gait.keyframes
             goals = chain.goal_positions(frames[phase - 1], theta)
             self._goal_cache[key] = goals
         return goals

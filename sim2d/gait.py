@@ -81,12 +81,11 @@ class GaitTable:
     extra_settle_cycles: int = 0
 
     def __post_init__(self):
-        ints = _ints
         # frozen, so normalised here once: keyframes() gives lists, the profile tuples
-        object.__setattr__(self, "keyframes", tuple(ints(f) for f in self.keyframes))
-        object.__setattr__(self, "stand_pose", ints(self.stand_pose))
-        object.__setattr__(self, "phase_cycles", ints(self.phase_cycles))
-        object.__setattr__(self, "action_delta_cdeg", tuple(ints(r) for r in self.action_delta_cdeg))
+        object.__setattr__(self, "keyframes", tuple(_ints(f) for f in self.keyframes))
+        object.__setattr__(self, "stand_pose", _ints(self.stand_pose))
+        object.__setattr__(self, "phase_cycles", _ints(self.phase_cycles))
+        object.__setattr__(self, "action_delta_cdeg", tuple(_ints(r) for r in self.action_delta_cdeg))
         object.__setattr__(self, "start", tuple(self.start))
         servos = P.ROBOT_SERVO_COUNT
         _check_frames(self.keyframes, self.phase_cycles, "")

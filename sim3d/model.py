@@ -245,7 +245,7 @@ class Bioloid3D:
 
     def _c_servo_steps(self):
         """(lib, struct) of the C servo steps over this model's MjData, or None. The struct's
-        goal_index points at self._goal_index_c, which follows self._goal_index. Also sets
+        goal_index points at self._goal_index (updated in place, never rebound). Also sets
         self._boards: (lib, struct, unpack) of the C foot boards where they apply (a force
         quantum of 1 mN), else None."""
         self._boards = None
@@ -263,11 +263,10 @@ class Bioloid3D:
             b.ideal = self._ideal_sensors and not b.noisy
             b.saturated_mN, b.cdeg_per_rad = _SAT, _CDEG_PER_RAD
             self._boards = lib, b, ffi.unpack
-        self._goal_index_c = self._goal_index.copy()
         s = ffi.new("sim3d_servos *")
         s.step, s.m, s.d = mj_step, ffi.cast("void *", self.m._address), ffi.cast("void *", self.d._address)
         s.q, s.torque = ptr(self._q), ptr(self._ctrl)
-        s.gain, s.goal_index = ptr(self._reading_gain), ptr(self._goal_index_c)
+        s.gain, s.goal_index = ptr(self._reading_gain), ptr(self._goal_index)
         s.table, s.table_size = ptr(self._torque_of_error), self._torque_of_error.size
         s.n = len(self._q)
         return lib, s
@@ -338,9 +337,7 @@ class Bioloid3D:
                         due, goal_index = pending.pop(0)
                         late = max(0.0, due - now)
                         torque = late * torque + (1.0 - late) * self._servo_torques(goal_index)
-                        self._goal_index = goal_index
-                    if c is not None:
-                        self._goal_index_c[:] = self._goal_index
+                        self._goal_index[:] = goal_index   # in place: the C steps read it
                     ctrl[:] = torque
                     mujoco.mj_step(m, d)
                 elif c is not None:

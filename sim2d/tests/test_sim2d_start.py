@@ -43,7 +43,7 @@ def test_start_cycles_are_walked_in_the_first_gait_cycles_only():
     env.reset(seed=0)
     for k in range(8):
         env.step({"action": 14, "bias_cdeg": ZERO})
-    start_goals = env._goals(3, 14, (0,) * 7, 0)
+    start_goals = env._goals(3, 14, (0,) * 7, table.cycle(3)[0], 0)
     assert start_goals != env._goals(3, 14, (0,) * 7)   # the start frame, not the gait's
     assert trace(table) != trace(base)
 
