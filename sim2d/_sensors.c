@@ -81,8 +81,9 @@ void sim2d_registers(sim2d_model *m)
     sole_loads(&m->lat, inv_dt, lat_load, lat_plus);
     sole_loads(&m->sag, inv_dt, sag_load, sag_toe);
     for (int side = 0; side < 2; side++) {
-        const double n = lat_load[side] * 1000.0;
-        const double px = n > 0 ? lat_plus[side] / lat_load[side] : 0.5;
+        /* the mean of the two planes' loads on the foot, as model.py: same operations, same order */
+        const double n = 0.5 * (lat_load[side] + sag_load[side]) * 1000.0;
+        const double px = lat_load[side] > 0 ? lat_plus[side] / lat_load[side] : 0.5;
         const double py = sag_load[side] > 0 ? sag_toe[side] / sag_load[side] : 0.5;
         const double toe = n * py, heel = n * (1.0 - py);
         const double corner[4] = {toe * (1.0 - px), toe * px, heel * (1.0 - px), heel * px};

@@ -13,9 +13,10 @@ its max force and its no-load speed as its max correction speed: a position serv
 and speed limits computed inside Chipmunk, with no Python per physics step.
 
 Foot sensors: each contact's normal force is split between the sole's two edges by the lever
-rule (a rigid sole on two load cells); the lateral plane gives each foot's load and its -x/+x
-split, the sagittal plane the toe/heel split; the four corner forces are their products, so
-Eq. 2 on them returns both planes' centre of pressure.
+rule (a rigid sole on two load cells); each foot's load is the mean of the two planes' contact
+loads on it (each plane carries the full weight), the lateral plane gives its -x/+x split, the
+sagittal plane its toe/heel split; the four corner forces are their products, so Eq. 2 on them
+returns both planes' centre of pressure.
 
 Stepping and batch reads go through sim2d.pymunk_batch (the one module that touches pymunk's
 private names); sim2d.hotpath runs a control period in C when it can, bit-identical.
@@ -474,8 +475,10 @@ class BipedModel:
         sag_load, sag_toe = self.sag.sole_loads()
         out = []
         for side in (RIGHT, LEFT):
-            n = lat_load[side] * 1000.0
-            px = lat_plus[side] / lat_load[side] if n > 0 else 0.5
+            # each plane carries the robot's full weight: the foot's load is the mean of the two
+            # planes' estimates of it (docs/sim2d.md, 'Virtual force sensors')
+            n = 0.5 * (lat_load[side] + sag_load[side]) * 1000.0
+            px = lat_plus[side] / lat_load[side] if lat_load[side] > 0 else 0.5
             py = sag_toe[side] / sag_load[side] if sag_load[side] > 0 else 0.5
             toe, heel = n * py, n * (1.0 - py)
             out += [toe * (1.0 - px), toe * px, heel * (1.0 - px), heel * px]
