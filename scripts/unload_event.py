@@ -1,11 +1,12 @@
 """What is the one-cycle 'fall' of the start transient? (issue 11, measurement only)
 
-On the bioloid family's held-out robots a constant gait (SE_short) 'falls' on about 20 of 50,
-and most of those falls are ONE 10 ms control cycle in which both soles read under the fall
-rule's min_support_load (2 N), after which the robot walks on upright (docs/learners.md, 'What
-a table can see'). This script looks at that cycle and at what in sim2d causes it. Nothing in
-sim2d is changed on disk: each setting below is applied by this process alone (module
-constants of sim2d.model set before the model is built, or a RobotParams field).
+On the bioloid family's held-out robots a constant gait (SE_short) 'fell' on about 20 of 50
+while the foot boards read a foot's load from the lateral plane alone (3 of 50 since they read
+both planes' mean), and most of those falls were ONE 10 ms control cycle in which both soles
+read under the fall rule's min_support_load (2 N), after which the robot walks on upright
+(docs/learners.md, 'What a table can see'). This script looks at that cycle and at what in
+sim2d causes it. Each setting below is a parameter of the model: a sim2d.PhysicsSettings the
+env builds its models with, or a RobotParams field. Nothing in sim2d is patched.
 
     nice .venv/bin/python scripts/unload_event.py --events            # which robots, which cycle
     nice .venv/bin/python scripts/unload_event.py --trace 13           # one robot's event, step by step
@@ -22,9 +23,10 @@ the first one, per physics step: each plane's (sagittal, lateral) contact normal
 sole and on the torso (pymunk arbiters' total_impulse / dt, through the public API), each
 sole's lowest point and vertical velocity, the plane's centre-of-mass vertical velocity and
 acceleration, the torso pitch, the support leg's length change handed to the lateral plane,
-and the foot boards' readings (which take a foot's load from the LATERAL plane only; the
-sagittal plane gives the toe/heel split). --settings counts how many of the held-out robots
-fall (the firmware's rule, one cycle) under each setting, and whether the nominal robot walks.
+and the foot boards' readings (a foot's load is the mean of both planes' contact loads; the
+lateral plane gives the -x/+x split, the sagittal plane the toe/heel split). --settings counts
+how many of the held-out robots fall (the firmware's rule, one cycle) under each setting, and
+whether the nominal robot walks.
 --sim3d walks constant actions (rule ignored, up to a 35 deg torso) on sim3d's nominal robot
 (and --sim3d-robots held-out ones) and reports the smallest sum of both soles' pad forces
 (MuJoCo's touch sensors at the period's last physics step) on any cycle, and how many cycles
@@ -42,79 +44,40 @@ from bipedq_core import task
 from sim2d import model as M
 from sim2d.env import BioloidEnv, fallen_by_perceive
 from sim2d.family import load_family
+from sim2d.model import PhysicsSettings
 
 G = 9.81
 MIN_LOAD_N = P.STATE_MIN_SUPPORT_LOAD_MN / 1000.0
 NO_BIAS = (0,) * len(P.ELEMENTS_NAMES)
 
-# ---- model settings, one at a time (applied in-process; sim2d's files are untouched) ----
-DEFAULTS = {"SUBSTEPS": M.SUBSTEPS, "PHYSICS_DT_S": M.PHYSICS_DT_S,
-            "SOLVER_ITERATIONS": M.SOLVER_ITERATIONS, "COLLISION_SLOP_M": M.COLLISION_SLOP_M}
-_PLANE_INIT = M.Plane.__init__
-_BIAS = [None]   # space.collision_bias override (None: pymunk's default, 0.1 left after 1/60 s)
-
-
-def _plane_init(self, *a, **kw):
-    _PLANE_INIT(self, *a, **kw)
-    if _BIAS[0] is not None:
-        self.space.collision_bias = _BIAS[0]
-
-
-M.Plane.__init__ = _plane_init
-
-# name: (module constants, collision_bias, RobotParams changes, what)
+# ---- model settings, one at a time: each a PhysicsSettings and RobotParams changes ----
+# name: (PhysicsSettings, RobotParams changes, what)
 SETTINGS = {
-    "base": ({}, None, {}, "sim2d as it is: 1 x 10 ms step, 10 iterations, slop 0.5 mm, bias default"),
-    "substeps_2": ({"SUBSTEPS": 2}, None, {}, "2 x 5 ms physics steps per control period"),
-    "substeps_4": ({"SUBSTEPS": 4}, None, {}, "4 x 2.5 ms"),
-    "iterations_30": ({"SOLVER_ITERATIONS": 30}, None, {}, "30 solver iterations (10)"),
-    "slop_0.1mm": ({"COLLISION_SLOP_M": 0.0001}, None, {}, "collision slop 0.1 mm (0.5)"),
-    "slop_2mm": ({"COLLISION_SLOP_M": 0.002}, None, {}, "collision slop 2 mm"),
-    "bias_soft": ({}, 0.1, {}, "collision_bias 0.1 (10% of overlap left after 1 s; default 0.0018)"),
-    "bias_stiff": ({}, 1e-6, {}, "collision_bias 1e-6"),
-    "flat_sole": ({}, None, {"sole.toe_heel_rise_m": 0.0, "sole.edge_rise_m": 0.0},
+    "base": (PhysicsSettings(), {}, "sim2d as it is: 1 x 10 ms step, 10 iterations, slop 0.5 mm, bias default"),
+    "substeps_2": (PhysicsSettings(substeps=2), {}, "2 x 5 ms physics steps per control period"),
+    "substeps_4": (PhysicsSettings(substeps=4), {}, "4 x 2.5 ms"),
+    "iterations_30": (PhysicsSettings(solver_iterations=30), {}, "30 solver iterations (10)"),
+    "slop_0.1mm": (PhysicsSettings(collision_slop_m=0.0001), {}, "collision slop 0.1 mm (0.5)"),
+    "slop_2mm": (PhysicsSettings(collision_slop_m=0.002), {}, "collision slop 2 mm"),
+    "bias_soft": (PhysicsSettings(collision_bias=0.1), {},
+                  "collision_bias 0.1 (10% of overlap left after 1 s; default 0.0018)"),
+    "bias_stiff": (PhysicsSettings(collision_bias=1e-6), {}, "collision_bias 1e-6"),
+    "flat_sole": (PhysicsSettings(), {"sole.toe_heel_rise_m": 0.0, "sole.edge_rise_m": 0.0},
                   "flat sole on two corner circles per plane (rocker rise 0)"),
-    "ankle_soft": ({}, None, {"sole.ankle_error_left_per_s": 1e-3},
+    "ankle_soft": (PhysicsSettings(), {"sole.ankle_error_left_per_s": 1e-3},
                    "sole compliance: ankle servos 1e-3 left per s (~145 ms; 1e-4 nominal)"),
-    "boards_both_planes": ({}, None, {}, "sensor model: a foot's load = the mean of both planes' "
-                           "contact loads (sim2d: the lateral plane's alone); Python path"),
 }
-_CORNERS = M.BipedModel.corner_forces_mN
-_HOT = M.hotpath.AVAILABLE
 
 
-def _corners_both_planes(self):
-    """BipedModel.corner_forces_mN with each foot's load N the mean of the two planes'."""
-    lat_load, lat_plus = self.lat.sole_loads()
-    sag_load, sag_toe = self.sag.sole_loads()
-    out = []
-    for side in (M.RIGHT, M.LEFT):
-        n = 0.5 * (lat_load[side] + sag_load[side]) * 1000.0
-        px = lat_plus[side] / lat_load[side] if lat_load[side] > 0 else 0.5
-        py = sag_toe[side] / sag_load[side] if sag_load[side] > 0 else 0.5
-        toe, heel = n * py, n * (1.0 - py)
-        out += [toe * (1.0 - px), toe * px, heel * (1.0 - px), heel * px]
-    return out
-
-
-def apply(name: str):
-    """Set the module constants of setting `name`; return a function robot -> robot."""
-    consts, bias, robot_changes, _ = SETTINGS[name]
-    for k, v in DEFAULTS.items():
-        setattr(M, k, v)
-    for k, v in consts.items():
-        setattr(M, k, v)
-    M.PHYSICS_DT_S = M.CONTROL_PERIOD_S / M.SUBSTEPS
-    _BIAS[0] = bias
-    both = name == "boards_both_planes"
-    M.BipedModel.corner_forces_mN = _corners_both_planes if both else _CORNERS
-    M.hotpath.AVAILABLE = _HOT and not both
+def setting(name: str):
+    """(PhysicsSettings, function robot -> robot) of setting `name`."""
+    physics, robot_changes, _ = SETTINGS[name]
 
     def robot_of(r):
         for path, value in robot_changes.items():
             r = r.replace(path, value)
         return r
-    return robot_of
+    return physics, robot_of
 
 
 def loads_N(registers) -> tuple[float, float]:
@@ -156,8 +119,8 @@ def first_fall(env, action, robot, max_steps) -> int:
     return max_steps
 
 
-def events(action, count, seed, family, max_steps, robot_of=lambda r: r):
-    env = BioloidEnv("flat")
+def events(action, count, seed, family, max_steps, physics=PhysicsSettings(), robot_of=lambda r: r):
+    env = BioloidEnv("flat", physics=physics)
     robots = load_family(family).held_out(count, seed)
     falls = one = lateral_only = 0
     for i, r in enumerate(robots):
@@ -205,7 +168,7 @@ def _plane_snapshot(plane):
     """(contact N per foot r/l, torso N, other N, deepest contact per foot, sole bottom y per
     foot, sole vy per foot, com y, com vy, mass) of a plane as of its last step: each robot
     body's arbiters with the ground, their total impulse along the contact normal / dt."""
-    dt = M.PHYSICS_DT_S
+    dt = plane.physics.physics_dt_s
     feet = {plane.feet[0]: 0, plane.feet[1]: 1}
     torso = plane.bodies["torso"]
     foot_n, depth = [0.0, 0.0], [None, None]
@@ -241,51 +204,70 @@ def _plane_snapshot(plane):
     return foot_n, torso_n, other_n, depth, bottom, vy, com_y, com_vy, mass
 
 
-def trace(robot_index, action, count, seed, family, max_steps, before, after):
-    # the pure Python path (bit-identical to the C one) from the start, to look inside each step:
-    # switching mid-walk would desynchronise the lateral legs' lengths the two paths keep
-    M.hotpath.AVAILABLE = False
-    env = BioloidEnv("flat")
-    robot = load_family(family).held_out(count, seed)[robot_index]
+class TracedModel(M.BipedModel):
+    """BipedModel on its pure Python path (bit-identical to the C one) from the start, recording
+    each physics step of the last control period in `rows`: (step, lateral leg length change
+    per side, sagittal snapshot, lateral snapshot, torso pitch deg, torso roll deg). The pure
+    path throughout, as switching mid-walk would desynchronise the lateral legs' lengths the
+    two paths keep."""
+
+    def __init__(self, *args, **kwargs):
+        self.rows = []
+        super().__init__(*args, accelerated=False, **kwargs)
+
+    def _period_python(self) -> None:
+        """BipedModel._period_python, the same arithmetic in the same order, plus the rows."""
+        self.rows.clear()
+        lengths = self._lateral_lengths
+        dl = []
+        for side in (M.RIGHT, M.LEFT):
+            length = self.leg_length_m(side)
+            dl.append(length - lengths[side])
+            if abs(length - lengths[side]) > 1e-5:
+                lengths[side] = length
+                self._lateral_ankle_anchors[side].set((0.0, -length))
+        dt = self.physics.physics_dt_s
+        for k in range(self.physics.substeps):
+            self.sag.batched.step(dt)
+            self.lat.batched.step(dt)
+            self.rows.append((k, dl, _plane_snapshot(self.sag), _plane_snapshot(self.lat),
+                              math.degrees(self.sag.bodies["torso"].angle),
+                              math.degrees(self.lat.bodies["torso"].angle)))
+        self.sag.read_state()
+        self.lat.read_state()
+
+
+class TracedEnv(BioloidEnv):
+    """BioloidEnv whose models are TracedModels."""
+
+    def _build_model(self, robot):
+        return TracedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
+                           pose=self.gait.stand_pose, rng=self.np_random, physics=self.physics)
+
+
+def trace(robot_index, action, count, seed, family, max_steps, before, after,
+          physics=PhysicsSettings(), robot_of=lambda r: r):
+    env = TracedEnv("flat", physics=physics)
+    robot = robot_of(load_family(family).held_out(count, seed)[robot_index])
     fired, *_ = walk_ignoring_rule(env, action, robot, max_steps)
     if not fired:
         print(f"robot {robot_index}: the rule never fires")
         return
     target = fired[0]
+    dt = physics.physics_dt_s
     print(f"robot {robot_index}, {P.ACTIONS_NAMES[action]}: rule fires on cycles {fired[:6]}; trace "
-          f"around cycle {target} ({M.SUBSTEPS} physics step(s) of {M.PHYSICS_DT_S * 1000:g} ms per cycle)")
+          f"around cycle {target} ({physics.substeps} physics step(s) of {dt * 1000:g} ms per cycle)")
     print("  N: contact normal force (impulse/dt) on the soles r/l and on the torso; bottom: the sole's "
           "lowest point (mm, ground top = 0); depth: deepest contact point (mm, < 0 = penetration); "
           "com: the plane's centre of mass")
-    rows = []
-
-    def period(model=None):
-        m = env.model
-        lengths = m._lateral_lengths
-        dl = []
-        for side in (M.RIGHT, M.LEFT):
-            length = m.leg_length_m(side)
-            dl.append(length - lengths[side])
-            if abs(length - lengths[side]) > 1e-5:
-                lengths[side] = length
-                m._lateral_ankle_anchors[side].set((0.0, -length))
-        for k in range(M.SUBSTEPS):
-            m.sag.batched.step(M.PHYSICS_DT_S)
-            m.lat.batched.step(M.PHYSICS_DT_S)
-            rows.append((k, dl, _plane_snapshot(m.sag), _plane_snapshot(m.lat),
-                         math.degrees(m.sag.bodies["torso"].angle), math.degrees(m.lat.bodies["torso"].angle)))
-        m.sag.read_state()
-        m.lat.read_state()
-
     env.reset(seed=0, options={"robot": robot})
-    env.model._period_python = period
+    rows = env.model.rows
     cycle = 0
     prev = {}
     for step in range(max_steps):
         phase = env.clock.phase
         goals = env._goals(phase, action, NO_BIAS)
         for _ in range(env.gait.phase_cycles[phase - 1]):
-            rows.clear()
             registers = M.control_cycle(env.model, goals)
             env.clock.tick()
             cycle += 1
@@ -300,7 +282,7 @@ def trace(robot_index, action, count, seed, family, max_steps, before, after):
             for k, dl, sag, lat, pitch, roll in rows:
                 for name, s in (("sag", sag), ("lat", lat)):
                     fn, tn, on, depth, bottom, vy, cy, cvy, mass = s
-                    ay = (cvy - prev.get(name, cvy)) / M.PHYSICS_DT_S
+                    ay = (cvy - prev.get(name, cvy)) / dt
                     prev[name] = cvy
                     dep = " ".join("  -  " if d is None else f"{d * 1000:+5.2f}" for d in depth)
                     print(f"   step {k} {name}: N r {fn[0]:6.2f} l {fn[1]:6.2f} torso {tn:4.1f} other {on:4.1f} "
@@ -317,8 +299,8 @@ def settings(names, action, count, seed, family, max_steps):
     print(f"{P.ACTIONS_NAMES[action]} on {count} held-out robots of {family!r} (seed {seed}), flat, "
           f"{max_steps} phases; a fall = the firmware's rule on one cycle")
     for name in names:
-        robot_of = apply(name)
-        env = BioloidEnv("flat")
+        physics, robot_of = setting(name)
+        env = BioloidEnv("flat", physics=physics)
         walked = [first_fall(env, action, robot_of(r), max_steps) for r in robots]
         falls = sum(w < max_steps for w in walked)
         phases = sorted(w for w in walked if w < max_steps)
@@ -334,8 +316,7 @@ def settings(names, action, count, seed, family, max_steps):
         print(f"{name:<18} {falls:>2}/{count} fall (median phase {med}), {single} of them one-cycle "
               f"events (walk on upright with the rule ignored); nominal walks with "
               f"{sum(nominal):>2}/16 constants {[P.ACTIONS_NAMES[a] for a, w in enumerate(nominal) if w]}"
-              f"   [{SETTINGS[name][3]}]", flush=True)
-    apply("base")
+              f"   [{SETTINGS[name][2]}]", flush=True)
 
 
 def sim3d(actions, max_steps, count, seed, family):
@@ -399,11 +380,14 @@ def main(argv=None) -> int:
     elif args.sim3d:
         sim3d(args.sim3d_actions, steps, args.sim3d_robots, args.seed, args.family)
     else:
-        robot_of = apply(args.setting)
+        if args.setting not in SETTINGS:
+            raise SystemExit(f"unknown setting {args.setting!r}; known: {list(SETTINGS)}")
+        physics, robot_of = setting(args.setting)
         if args.trace is not None:
-            trace(args.trace, args.action, args.robots, args.seed, args.family, steps, args.before, args.after)
+            trace(args.trace, args.action, args.robots, args.seed, args.family, steps, args.before,
+                  args.after, physics, robot_of)
         else:
-            events(args.action, args.robots, args.seed, args.family, steps, robot_of)
+            events(args.action, args.robots, args.seed, args.family, steps, physics, robot_of)
     return 0
 
 

@@ -2,7 +2,8 @@
 four terrains, Gymnasium envs and a virtual Dynamixel robot (docs/sim2d.md).
 
 sim2d.RobotParams is one robot as data (default: the nominal one); sim2d.load_family("bioloid")
-a robot family from configs/robots/ (docs/sim2d.md, "Robots that are not the model").
+a robot family from configs/robots/ (docs/sim2d.md, "Robots that are not the model");
+sim2d.PhysicsSettings the solver's settings (substeps, iterations, collision slop and bias).
 
 Importing sim2d registers sim2d/BioloidFlat-v0, BioloidUphill-v0, BioloidDownhill-v0 and
 BioloidSeesaw-v0 (TimeLimit: bipedq_core.task.EPISODE_STEPS, 300 phases on flat ground, 100 on
@@ -16,9 +17,11 @@ from bipedq_core.task import EPISODE_STEPS
 
 from .env import BioloidEnv
 from .family import RobotFamily, load_family
+from .model import PhysicsSettings
 from .robot import NOMINAL, RobotParams
 
-__all__ = ["BioloidEnv", "ENV_IDS", "NOMINAL", "RobotFamily", "RobotParams", "load_family"]
+__all__ = ["BioloidEnv", "ENV_IDS", "NOMINAL", "PhysicsSettings", "RobotFamily", "RobotParams",
+           "load_family"]
 
 # terrain -> (registered id, TimeLimit in phases: bipedq_core.task.EPISODE_STEPS).
 ENV_IDS = {

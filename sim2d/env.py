@@ -13,7 +13,7 @@ from bipedq_core import task
 
 from . import terrain as T
 from .gait import GaitTable
-from .model import BipedModel, control_cycle
+from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle
 from .robot import NOMINAL, RobotParams
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
@@ -87,6 +87,10 @@ class BioloidEnv(gym.Env):
     `gait=` (a sim2d.gait.GaitTable: keyframes, stand pose, phase cycles, action deltas) sets
     the gait walked; default the robot profile's [gait] and [actions].
 
+    ## The physics
+    `physics=` (a sim2d.PhysicsSettings: substeps, solver iterations, collision slop and bias)
+    sets how pymunk integrates the model; default PhysicsSettings(), the documented model.
+
     ## Observation Space
     Dict: forces_mN (8 ints: right f1..f4, left f1..f4), zmp_dmm (x, y under the support foot,
     0.1 mm), state (0..80 grid cell, 81 fallen), phase (1..7, the phase about to run),
@@ -127,8 +131,11 @@ class BioloidEnv(gym.Env):
     def __init__(self, terrain: str = "flat", slope_deg: float | None = None,
                  reward_lambda: float = task.REWARD_LAMBDA, sensor_noise_mN: float = 0.0,
                  render_mode: str | None = None, robot: RobotParams | None = None,
-                 robots=None, gait: GaitTable | None = None):
+                 robots=None, gait: GaitTable | None = None,
+                 physics: PhysicsSettings | None = None):
         T.slope_for(terrain, slope_deg)  # validates terrain and slope
+        if physics is not None and not isinstance(physics, PhysicsSettings):
+            raise ValueError(f"physics must be a sim2d.PhysicsSettings, got {type(physics).__name__}")
         if robot is not None and robots is not None:
             raise ValueError("give robot= (one robot) or robots= (a family), not both")
         if robot is not None and not isinstance(robot, RobotParams):
@@ -148,6 +155,7 @@ class BioloidEnv(gym.Env):
         self.render_mode = render_mode
         self.robot = robot or NOMINAL
         self.gait = gait if gait is not None else GaitTable.profile()
+        self.physics = physics if physics is not None else DEFAULT_PHYSICS
         if robots is not None:
             from .family import load_family
             robots = load_family(robots)
@@ -219,7 +227,7 @@ class BioloidEnv(gym.Env):
         """The robot on the terrain in the stand pose, its sensor noise drawn from np_random.
         Another simulator behind the same env (sim3d.env) builds its own model here."""
         return BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
-                          pose=self.gait.stand_pose, rng=self.np_random)
+                          pose=self.gait.stand_pose, rng=self.np_random, physics=self.physics)
 
     def _goals(self, phase: int, a: int, bias: tuple[int, ...], frames=None, start: int | None = None) -> list[int]:
         """chain.goal_positions of the phase's keyframe in `frames` (GaitTable.cycle's: start

@@ -24,6 +24,7 @@ private names); sim2d.hotpath runs a control period in C when it can, bit-identi
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -38,11 +39,7 @@ from .robot import (NOMINAL, Link, RobotParams, backlash_rad, joint_angle_rad, p
                     servo_error_left_per_s)
 
 CONTROL_PERIOD_S = P.ROBOT_CONTROL_PERIOD_MS / 1000.0
-SUBSTEPS = 1                     # physics steps per control period (100 Hz: stable, see docs)
-PHYSICS_DT_S = CONTROL_PERIOD_S / SUBSTEPS
-SOLVER_ITERATIONS = 10
 CORNER_RADIUS_M = 0.002
-COLLISION_SLOP_M = 0.0005        # allowed ground penetration
 # The sole's bottom is a shallow arc whose edges stand RobotParams.sole's rises above its
 # middle (a loaded rubber sole's rounded pressure profile): the contact, and with it the ZMP,
 # rolls continuously across the sole as the foot tips, instead of jumping to one of two
@@ -71,6 +68,47 @@ _UNMODELLED_COUNTS_PER_PERIOD = B.SERVO_MAX_SPEED_RAD_S * CONTROL_PERIOD_S / B.R
 _JOINT_OF_SERVO = {j.index: j for j in B.SERVO_JOINTS}
 
 
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """How pymunk integrates both planes: a parameter of the model (BipedModel(physics=...),
+    BioloidEnv(physics=...)), never a module constant patched at run time. The default is the
+    model as documented (docs/sim2d.md, "The model"); the C hot path honours every field.
+
+    substeps: physics steps per 10 ms control period (1: 100 Hz, stable; see docs);
+    solver_iterations: Chipmunk's iterations per step;
+    collision_slop_m: the ground penetration contacts leave alone (pymunk's default, 0.1, is
+    for pixels);
+    collision_bias: the fraction of an overlap left uncorrected after 1 s, within [0, 1]
+    (None: pymunk's default, 10% corrected each 1/60 s: 0.9 ** 60, about 0.0018)."""
+
+    substeps: int = 1
+    solver_iterations: int = 10
+    collision_slop_m: float = 0.0005
+    collision_bias: float | None = None
+
+    def __post_init__(self):
+        for name in ("substeps", "solver_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"PhysicsSettings.{name} must be an int >= 1, got {v!r}")
+        v = self.collision_slop_m
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ValueError(f"PhysicsSettings.collision_slop_m must be a finite number >= 0 (m), got {v!r}")
+        v = self.collision_bias
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not math.isfinite(v) or not 0.0 <= v <= 1.0):
+            raise ValueError(f"PhysicsSettings.collision_bias must be None (pymunk's default) or "
+                             f"within [0, 1], got {v!r}")
+
+    @property
+    def physics_dt_s(self) -> float:
+        """One physics step (s): the control period over substeps."""
+        return CONTROL_PERIOD_S / self.substeps
+
+
+DEFAULT_PHYSICS = PhysicsSettings()
+
+
 def _cdeg(angle_rad: float) -> int:
     """Radians to int centidegrees, rounded half away from zero (a foot board's reading)."""
     x = angle_rad * _CDEG_PER_RAD
@@ -93,13 +131,17 @@ def _sub(p, q):
 class Plane:
     """One planar model: a space, named bodies, servo joints, the two feet."""
 
-    def __init__(self, name: str, gravity: tuple[float, float], robot: RobotParams):
+    def __init__(self, name: str, gravity: tuple[float, float], robot: RobotParams,
+                 physics: PhysicsSettings = DEFAULT_PHYSICS):
         self.name = name
         self.robot = robot
+        self.physics = physics
         self.space = pymunk.Space()
         self.space.gravity = gravity
-        self.space.iterations = SOLVER_ITERATIONS
-        self.space.collision_slop = COLLISION_SLOP_M  # pymunk's default (0.1) is for pixels
+        self.space.iterations = physics.solver_iterations
+        self.space.collision_slop = physics.collision_slop_m  # pymunk's default (0.1) is for pixels
+        if physics.collision_bias is not None:
+            self.space.collision_bias = physics.collision_bias
         self.space.damping = robot.velocity_kept_per_s
         self.bodies: dict[str, pymunk.Body] = {}
         self.servos: dict[int, tuple[B.ServoJoint, pymunk.GearJoint]] = {}
@@ -229,7 +271,7 @@ class Plane:
         st = self.state
         half = self.sole_half_m
         inv_span = 1.0 / (2 * half)
-        inv_dt = 1.0 / PHYSICS_DT_S
+        inv_dt = 1.0 / self.physics.physics_dt_s
         id_r, id_l = self._foot_id_pair
         load = [0.0, 0.0]
         plus = [0.0, 0.0]
@@ -280,13 +322,18 @@ class Plane:
 class BipedModel:
     """One robot (RobotParams, default the nominal one) on a terrain.
     set_goals() -> step_control_period() -> foot_registers(). `rng` (or `seed`) draws the
-    force sensors' noise."""
+    force sensors' noise; `physics` (PhysicsSettings) sets the solver; accelerated=False runs
+    the pure Python path (bit-identical to the C one)."""
 
     def __init__(self, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
                  robot: RobotParams = NOMINAL, pose: tuple[int, ...] | None = None,
-                 rng: np.random.Generator | None = None, accelerated: bool = True):
+                 rng: np.random.Generator | None = None, accelerated: bool = True,
+                 physics: PhysicsSettings = DEFAULT_PHYSICS):
+        if not isinstance(physics, PhysicsSettings):
+            raise ValueError(f"physics must be a sim2d.PhysicsSettings, got {type(physics).__name__}")
         self.terrain_name = terrain
         self.robot = robot
+        self.physics = physics
         pose = tuple(P.GAIT_STAND_POSE if pose is None else pose)
         slope = T.slope_for(terrain, slope_deg)
         if robot.floor.tilt_deg:
@@ -295,8 +342,8 @@ class BipedModel:
         noise = [s.noise_mN for s in robot.sensors]
         self._noise_mN = None if not any(noise) else (noise[0] if len(set(noise)) == 1 else np.array(noise))
         g = B.GRAVITY_M_S2
-        self.sag = Plane("sagittal", (-g * math.sin(slope), -g * math.cos(slope)), robot)
-        self.lat = Plane("lateral", (0.0, -g * math.cos(slope)), robot)
+        self.sag = Plane("sagittal", (-g * math.sin(slope), -g * math.cos(slope)), robot, physics)
+        self.lat = Plane("lateral", (0.0, -g * math.cos(slope)), robot, physics)
         self.terrain = T.Terrain(terrain, slope)
         self.goals = list(pose)
         self.present_unmodelled = {i: float(pose[i]) for i in B.UNMODELLED_SERVOS}
@@ -437,7 +484,7 @@ class BipedModel:
         self.goals = list(goals)
 
     def step_control_period(self) -> None:
-        """Advance both planes one control period (SUBSTEPS physics steps) and read the foot
+        """Advance both planes one control period (physics.substeps steps) and read the foot
         boards' registers at its end."""
         noise = None if self._noise_mN is None else self.rng.normal(0.0, self._noise_mN, 8).tolist()
         if self._c is not None:
@@ -463,9 +510,10 @@ class BipedModel:
                 lengths[side] = length
                 self._lateral_ankle_anchors[side].set((0.0, -length))
         sag, lat = self.sag.batched, self.lat.batched
-        for _ in range(SUBSTEPS):
-            sag.step(PHYSICS_DT_S)
-            lat.step(PHYSICS_DT_S)
+        dt = self.physics.physics_dt_s
+        for _ in range(self.physics.substeps):
+            sag.step(dt)
+            lat.step(dt)
         self.sag.read_state()
         self.lat.read_state()
 
@@ -543,7 +591,7 @@ class BipedModel:
                   for pl in (self.sag, self.lat)]
         return hotpath.CHotPath(planes, self._lateral_ankle_anchors, self._lateral_lengths,
                                 self._leg_rows, self.robot, self.terrain.pitch_offset_rad(),
-                                SUBSTEPS, PHYSICS_DT_S, _CDEG_PER_RAD)
+                                self.physics.substeps, self.physics.physics_dt_s, _CDEG_PER_RAD)
 
 
 def control_cycle(model: BipedModel, goals: list[int] | tuple[int, ...]):

@@ -14,7 +14,14 @@ from sim2d.robot import RobotParams
 
 class Bioloid3DEnv(BioloidEnv):
     """The Bioloid humanoid in MuJoCo on flat ground, a slope or the seesaw (docs/sim3d.md).
-    See sim2d.env.BioloidEnv for the spaces, reward, robot options and episode end."""
+    See sim2d.env.BioloidEnv for the spaces, reward, robot options and episode end.
+    sim2d's `physics=` (pymunk's solver settings) does not apply to MuJoCo: it is refused."""
+
+    def __init__(self, *args, **kwargs):
+        if kwargs.get("physics") is not None:
+            raise ValueError("physics= sets sim2d's pymunk solver; sim3d's MuJoCo model has its own "
+                             "(sim3d.model), so Bioloid3DEnv takes no physics=")
+        super().__init__(*args, **kwargs)
 
     def _build_model(self, robot: RobotParams):
         from .model import Bioloid3D

@@ -49,6 +49,11 @@ def test_the_env_walks_sim3ds_model_not_sim2ds():
     assert obs2["forces_mN"].tolist() != obs3["forces_mN"].tolist()
 
 
+def test_sim2ds_pymunk_settings_are_refused_not_ignored():
+    with pytest.raises(ValueError, match="physics= sets sim2d's pymunk solver"):
+        Bioloid3DEnv("flat", physics=sim2d.PhysicsSettings(substeps=2))
+
+
 def test_stepping_after_the_episode_ended_says_so():
     env = Bioloid3DEnv("flat")
     env.reset(seed=0)

@@ -95,9 +95,10 @@ def run(args) -> int:
 
     def raw_cycle(st):
         sag, lat = st["spaces"]
-        for _ in range(M.SUBSTEPS):
-            sag.step(M.PHYSICS_DT_S)
-            lat.step(M.PHYSICS_DT_S)
+        physics = st["m"].physics
+        for _ in range(physics.substeps):
+            sag.step(physics.physics_dt_s)
+            lat.step(physics.physics_dt_s)
         return False
 
     def model_phase(st, phase):
@@ -114,7 +115,7 @@ def run(args) -> int:
 
     bodies = len(env.model.sag.space.bodies) + len(env.model.lat.space.bodies)
     path = "C hot path" if env.model.accelerated else "pure Python"
-    print(f"open-loop gait on flat ground, {bodies} bodies, {M.SUBSTEPS} physics step(s) per "
+    print(f"open-loop gait on flat ground, {bodies} bodies, {env.model.physics.substeps} physics step(s) per "
           f"10 ms control period, {path}, {cycles} cycles each:")
     print(f"  raw space.step, same bodies and gait: {raw_s * 1e6:6.1f} us/cycle = "
           f"{period_s / raw_s:5.0f}x real time")
