@@ -31,8 +31,9 @@ DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
 
 class AlongActionCAQ(caq.CAQ):
     """B = Bm + b*u_a, b ~ N(0, Bv): the bias varies along the action's own direction (Fig. 6's
-    "bounds of one direction"), one Gaussian per step instead of seven. The per-element clip to
-    the bias limit can take B off that line, rarely (|B| of 3 deg on an element)."""
+    "bounds of one direction"), one Gaussian per step instead of seven. A B past the bias limit
+    is scaled back along its line (not clipped per element, which would take it off the line:
+    with sim2d's both-planes foot boards, 101 of 1361 steps of a 5-episode run went past it)."""
 
     def act(self, obs, episode, rng, greedy_only=False):
         if greedy_only:
@@ -41,7 +42,9 @@ class AlongActionCAQ(caq.CAQ):
         a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng)
         bias = self.bias_mean_cdeg[phase - 1, a] + rng.normal_elements()[0] * \
             self._spread_cdeg[phase - 1][a] * DIRECTIONS[a]
-        np.clip(bias, -self.config.bm_limit_cdeg, self.config.bm_limit_cdeg, out=bias)
+        largest_cdeg = np.abs(bias).max()
+        if largest_cdeg > self.config.bm_limit_cdeg:
+            bias *= self.config.bm_limit_cdeg / largest_cdeg
         return Decision({"action": a, "bias_cdeg": bias}, explored, a, bias)
 
 
@@ -81,13 +84,10 @@ VARIANTS = {"printed": caq.CAQ, "along-action": AlongActionCAQ, "quieter": Quiet
 
 def train_variant(variant: str, seed: int, episodes: int, out: Path) -> tuple[float, float]:
     """(first tenth, last tenth) mean steps of a flat CAQ run with the variant's learner."""
-    learner_class, trainer.CAQ = trainer.CAQ, VARIANTS[variant]
-    try:
-        cfg = trainer.RunConfig(algo="caq", terrain="flat", episodes=episodes, seed=seed,
-                                hyper={"decay_T": task.decay_T_for(episodes)})
-        trainer.train(cfg, out, progress=False)
-    finally:
-        trainer.CAQ = learner_class
+    cfg = trainer.RunConfig(algo="caq", terrain="flat", episodes=episodes, seed=seed,
+                            hyper={"decay_T": task.decay_T_for(episodes)})
+    trainer.train(cfg, out, progress=False,
+                  learner_factory=lambda c: VARIANTS[variant](trainer.HYPER_CLASSES["caq"](**c.hyper)))
     steps = trainer.read_log(out / "log.csv")["steps"]
     tenth = max(1, episodes // 10)
     return float(steps[:tenth].mean()), float(steps[-tenth:].mean())

@@ -371,17 +371,19 @@ class TrainSummary:
 
 def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool = True,
           env_factory: Callable | None = None, generation: int | None = None,
-          greedy_evals: bool = True) -> TrainSummary:
+          greedy_evals: bool = True, learner_factory: Callable | None = None) -> TrainSummary:
     """Run (or resume) cfg into `out`. table.bin's generation defaults to the export time in
     seconds since 1970, so a newer table always has a higher generation (the robot refuses to
     replace its table with an older or equal one); the table's body is the same for the same
     run either way. greedy_evals=False (training on a robot, where each evaluation would be an
-    episode on it): no eval.csv rows, and table.bin holds the last policy."""
+    episode on it): no eval.csv rows, and table.bin holds the last policy.
+    learner_factory: RunConfig -> learner, for a variant of a learner (scripts/caq_variants.py);
+    default make_learner."""
     cfg.validate()
     out = Path(out)
     ckpt, log_path, table_path = out / "checkpoint.npz", out / "log.csv", out / "table.bin"
     eval_path = out / "eval.csv"
-    learner = make_learner(cfg)
+    learner = (learner_factory or make_learner)(cfg)
     done, spent_before = 0, 0.0
     best = BestPolicy()
     if resume:
