@@ -33,13 +33,14 @@ def trained_table(tmp_path_factory):
 @pytest.fixture(scope="session")
 def seesaw_ktl_table(tmp_path_factory):
     """A KTL table from `bipedq train --algo ktl` over three constant-gait experiences (NE_short,
-    S_short, SE_short): none crosses the seesaw alone, the learned switch does."""
+    SW_short, SE_long): none crosses the seesaw alone, the switch seed 1 learns does (82 phases,
+    0.70 m; as test_learners_sim's KTL test)."""
     from bipedq.learners.ktl import Experience
     from bipedq.learners.trainer import export_table
     root = tmp_path_factory.mktemp("seesaw-ktl")
     cmd = [sys.executable, "-m", "bipedq.cli", "train", "--algo", "ktl", "--terrain", "seesaw",
-           "--episodes", "100", "--seed", "0", "--out", str(root / "ktl"), "--quiet"]
-    for action in (2, 12, 14):
+           "--episodes", "100", "--seed", "1", "--out", str(root / "ktl"), "--quiet"]
+    for action in (2, 10, 15):
         (root / f"a{action}").mkdir()
         export_table(root / f"a{action}" / "table.bin", Experience.constant(action), generation=1)
         cmd += ["--experience", str(root / f"a{action}")]
