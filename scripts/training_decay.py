@@ -45,10 +45,51 @@ import numpy as np
 
 from bipedq.learners import common
 from bipedq.learners.common import choose, q_update
-from bipedq.learners.trainer import RunConfig, load_config_file, make_learner
+from bipedq.learners.daq import DAQ
+from bipedq.learners.trainer import HYPER_CLASSES, RunConfig, load_config_file
 
 CONFIG = "configs/flat_daq_family.toml"
 GAMMA_MC, LAMBDA_MC = 0.9, 0.1
+
+
+class CountingDAQ(DAQ):
+    """DAQ as bipedq train runs it (bit-identical), counting each entry's updates in `visits`."""
+
+    def __init__(self, config):
+        super().__init__(config)
+        self.visits = np.zeros(self.q.shape, np.int64)
+
+    def learn(self, obs, decision, reward, next_obs, terminal):
+        self.visits[int(obs["phase"]) - 1, int(obs["state"]), decision.choice] += 1
+        super().learn(obs, decision, reward, next_obs, terminal)
+
+
+class MarginDAQ(CountingDAQ):
+    """The greedy action stays the prior unless another action's Q beats the prior's by more
+    than `margin`: while training, in Eq. 5's bootstrap, and in the table."""
+
+    def __init__(self, config, margin: float):
+        super().__init__(config)
+        self.margin = margin
+        self._zero_bias = np.zeros(common.ELEMENTS)
+
+    def policy_row(self, row):
+        row = row.copy()
+        row[int(self.config.prior_action)] += self.margin
+        return row
+
+    def act(self, obs, episode, rng, greedy_only=False):
+        row = self.policy_row(self.q[int(obs["phase"]) - 1, int(obs["state"])])
+        a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
+        return common.Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
+
+    def learn(self, obs, decision, reward, next_obs, terminal):
+        c = self.config
+        p, s = int(obs["phase"]) - 1, int(obs["state"])
+        self.visits[p, s, decision.choice] += 1
+        next_row = self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])]
+        next_value = next_row[int(self.policy_row(next_row).argmax())]
+        q_update(self.q, (p, s, decision.choice), reward, next_value, terminal, c.alpha, c.gamma)
 
 
 def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every: int = 100):
@@ -58,39 +99,10 @@ def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every
     data.update(episodes=episodes, seed=seed)
     hyper["prior_action"] = prior_action
     cfg = RunConfig(**data, hyper=hyper).validate()
-    learner = make_learner(cfg)
-    c = learner.config
-    prior = int(c.prior_action)
-    visits = np.zeros(learner.q.shape, np.int64)
-    zero = np.zeros(common.ELEMENTS)
-
-    def policy_row(row):
-        if margin:
-            row = row.copy()
-            row[prior] += margin
-        return row
-
-    def act(obs, episode, rng, greedy_only=False):
-        row = policy_row(learner.q[int(obs["phase"]) - 1, int(obs["state"])])
-        a, explored = choose(row, episode, c.decay_T, rng, greedy_only)
-        return common.Decision({"action": a, "bias_cdeg": zero}, explored, a)
-
-    def learn(obs, d, r, nobs, terminal):
-        p, s = int(obs["phase"]) - 1, int(obs["state"])
-        visits[p, s, d.choice] += 1
-        nrow = learner.q[int(nobs["phase"]) - 1, int(nobs["state"])]
-        nxt = nrow[int(policy_row(nrow).argmax())]       # without a margin: max Q(s', .)
-        q_update(learner.q, (p, s, d.choice), r, nxt, terminal, c.alpha, c.gamma)
-
-    if margin:     # without one the learner's own act/learn run (bit-identical to bipedq train)
-        learner.act, learner.learn = act, learn
-    else:
-        orig = learner.learn
-
-        def counted(obs, d, r, nobs, terminal):
-            visits[int(obs["phase"]) - 1, int(obs["state"]), d.choice] += 1
-            orig(obs, d, r, nobs, terminal)
-        learner.learn = counted
+    config = HYPER_CLASSES[cfg.algo](**cfg.hyper)
+    learner = MarginDAQ(config, margin) if margin else CountingDAQ(config)
+    prior = int(config.prior_action)
+    visits = learner.visits
     env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
     tables, qs, vs, steps = {}, {}, {}, []
     t0 = time.time()

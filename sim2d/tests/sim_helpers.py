@@ -1,6 +1,6 @@
 """Helpers shared by sim2d's and sim3d's tests (pyproject's pytest pythonpath puts this directory
 on sys.path, so `from sim_helpers import ...` works from `make test` and from one test file):
-an env's rollout trace, and a virtual robot on a pty driven by ROBOTIS's dynamixel-sdk.
+a sim2d model's gait trace, an env's rollout trace, and a virtual robot on a pty driven by ROBOTIS's dynamixel-sdk.
 Each is parametrised by the simulator: the env class, the VirtualRobot's model."""
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import time
 
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
 
+from bipedq_core import chain
 from bipedq_core import profile as P
+from sim2d.model import control_cycle
 from sim2d.virtual_robot import VirtualRobot, open_pty
 
 # dynamixel-sdk waits 2 x its 16 ms USB latency timer (+2 ms) for a status packet. On a loaded
@@ -18,6 +20,20 @@ from sim2d.virtual_robot import VirtualRobot, open_pty
 # fresh-clone runs: COMM_RX_TIMEOUT on a foot read), as the firmware boards' bus timeout is
 # raised for the same reason (docs/architecture.md). 100 ms makes the wait about 0.2 s.
 SDK_LATENCY_TIMER_MS = 100
+
+
+def gait_run(model, cycles, action=12):
+    """`cycles` control cycles of the open-loop gait with one paradigm action and no bias, on
+    a sim2d BipedModel: per cycle (registers, present positions, distance)."""
+    goals = [chain.goal_positions(P.GAIT_KEYFRAMES[k], chain.element_angles_cdeg(action, [0] * 7))
+             for k in range(7)]
+    clock = chain.GaitClock()
+    out = []
+    for _ in range(cycles):
+        g = P.GAIT_STAND_POSE if clock.phase == 0 else goals[clock.phase - 1]
+        out.append((control_cycle(model, g), model.present_positions(), model.distance_m))
+        clock.tick()
+    return out
 
 
 def rollout(env_cls, seed, actions, terrain="flat", noise=0.0):

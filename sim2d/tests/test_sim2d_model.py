@@ -4,25 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from bipedq_core import chain
 from bipedq_core import profile as P
 from sim2d import body as B
 from sim2d import hotpath
+from sim_helpers import gait_run
 from sim2d import model as M
 from sim2d.model import BipedModel, control_cycle
 from sim2d.robot import NOMINAL
-
-
-def gait_run(model, cycles, action=12):
-    goals = [chain.goal_positions(P.GAIT_KEYFRAMES[k], chain.element_angles_cdeg(action, [0] * 7))
-             for k in range(7)]
-    clock = chain.GaitClock()
-    out = []
-    for _ in range(cycles):
-        g = P.GAIT_STAND_POSE if clock.phase == 0 else goals[clock.phase - 1]
-        out.append((control_cycle(model, g), model.present_positions(), model.distance_m))
-        clock.tick()
-    return out
 
 
 @pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python path exists")
