@@ -1,7 +1,8 @@
 """Why DAQ's greedy table gets worse the longer it trains over the bioloid family, and what a
 prior margin does about it (configs/flat_daq_family.toml: alpha 0.1, a gait prior at -2.6; the
-prior is --prior, default 14 = SE_short, the config's value when this was measured; since
-675b5ee the config says 0 = E_short: pass --prior 0 for that).
+prior is --prior, default 14 = SE_short, the config's value now and when this was measured; the
+run's margin is --margin alone, whatever the config's prior_margin, so step 1 is the paper's
+argmax: `DAQConfig.prior_margin`, which the config has set to 0.3 since the eighth session).
 
 What it measures, for one seed (default 0), on 50 robots of the family's held-out stream with
 robot-seed 1 (a diagnosis set: `bipedq evaluate`'s held-out set is robot-seed 0, left for
@@ -44,8 +45,7 @@ import time
 import numpy as np
 
 from bipedq.learners import common
-from bipedq.learners.common import choose, q_update
-from bipedq.learners.daq import DAQ
+from bipedq.learners.daq import DAQ, policy_q
 from bipedq.learners.trainer import HYPER_CLASSES, RunConfig, load_config_file
 
 CONFIG = "configs/flat_daq_family.toml"
@@ -64,43 +64,16 @@ class CountingDAQ(DAQ):
         super().learn(obs, decision, reward, next_obs, terminal)
 
 
-class MarginDAQ(CountingDAQ):
-    """The greedy action stays the prior unless another action's Q beats the prior's by more
-    than `margin`: while training, in Eq. 5's bootstrap, and in the table."""
-
-    def __init__(self, config, margin: float):
-        super().__init__(config)
-        self.margin = margin
-        self._zero_bias = np.zeros(common.ELEMENTS)
-
-    def policy_row(self, row):
-        row = row.copy()
-        row[int(self.config.prior_action)] += self.margin
-        return row
-
-    def act(self, obs, episode, rng, greedy_only=False):
-        row = self.policy_row(self.q[int(obs["phase"]) - 1, int(obs["state"])])
-        a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
-        return common.Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
-
-    def learn(self, obs, decision, reward, next_obs, terminal):
-        c = self.config
-        p, s = int(obs["phase"]) - 1, int(obs["state"])
-        self.visits[p, s, decision.choice] += 1
-        next_row = self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])]
-        next_value = next_row[int(self.policy_row(next_row).argmax())]
-        q_update(self.q, (p, s, decision.choice), reward, next_value, terminal, c.alpha, c.gamma)
-
-
 def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every: int = 100):
     """{episode: greedy table [7, 82] of actions}, {episode: Q}, {episode: visits}."""
     data = load_config_file(CONFIG)
     hyper = dict(data.pop("hyper", {}))
     data.update(episodes=episodes, seed=seed)
     hyper["prior_action"] = prior_action
+    hyper["prior_margin"] = margin      # 0: the paper's argmax (the config says 0.3 since 8th session)
     cfg = RunConfig(**data, hyper=hyper).validate()
     config = HYPER_CLASSES[cfg.algo](**cfg.hyper)
-    learner = MarginDAQ(config, margin) if margin else CountingDAQ(config)
+    learner = CountingDAQ(config)
     prior = int(config.prior_action)
     visits = learner.visits
     env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
@@ -109,9 +82,7 @@ def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every
     for e in range(episodes):
         steps.append(common.run_episode(env, learner, e, cfg.seed, cfg.steps_per_episode).steps)
         if (e + 1) % snap_every == 0:
-            q = learner.q.copy()
-            if margin:
-                q[..., prior] += margin
+            q = policy_q(learner.q, config)
             tables[e + 1], qs[e + 1], vs[e + 1] = q.argmax(-1), learner.q.copy(), visits.copy()
             print(f"  episode {e + 1}: training episodes' mean phases (last {snap_every}) "
                   f"{np.mean(steps[-snap_every:]):.0f}  ({time.time() - t0:.0f} s)", flush=True)

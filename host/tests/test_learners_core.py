@@ -44,6 +44,29 @@ def test_daq_update_is_eq1_per_phase():
     assert np.count_nonzero(daq.q) == 16 + 2      # nothing else moved
 
 
+@pytest.mark.parametrize("learner", [DAQ, CAQ])
+def test_a_prior_margin_keeps_the_prior_greedy_until_another_action_beats_it_by_the_margin(learner):
+    config = (CAQConfig if learner is CAQ else DAQConfig)(prior_action=14, prior_q=-2.6, prior_margin=0.3)
+    agent = learner(config)
+    agent.q[0, 5, 3] = -2.4                      # 0.2 above the prior: not enough
+    agent.q[0, 6, 3] = -2.2                      # 0.4 above: the greedy action
+    assert act(agent, obs(1, 5)) == 14 and act(agent, obs(1, 6)) == 3
+    table = agent.policy().q[0]                  # the firmware's argmax agrees
+    assert table[0, 5].argmax() == 14 and table[0, 6].argmax() == 3
+    # Eq. 5's bootstrap is the greedy action's own value: -2.6 in state 5 (not -2.4, not -2.3)
+    d = Decision({"action": 1, "bias_cdeg": np.zeros(7)}, False, 1, np.zeros(7))
+    agent.learn(obs(2, 40), d, -0.5, obs(1, 5), terminal=False)
+    q_old = config.q_init
+    assert agent.q[1, 40, 1] == pytest.approx(q_old + config.alpha * (-0.5 + 0.9 * -2.6 - q_old))
+    plain = learner((CAQConfig if learner is CAQ else DAQConfig)(prior_action=14, prior_q=-2.6))
+    plain.q[0, 5, 3] = -2.4
+    assert act(plain, obs(1, 5)) == 3             # without a margin, the paper's argmax
+
+
+def act(agent, observation) -> int:
+    return agent.act(observation, 0, None, greedy_only=True).choice
+
+
 def test_caq_bias_mean_moves_faster_toward_a_good_bias_than_a_bad_one():
     cfg = CAQConfig(max_mean_step=1.0)
     good, bad = CAQ(cfg), CAQ(cfg)

@@ -174,7 +174,7 @@ def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_tab
     results = {}
     for alpha in (0.1, 0.9):
         out = tmp_path / f"alpha{alpha}"
-        train(RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid",
+        train(RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid", selection_robots=5,
                         hyper={**FAMILY_HYPER, "alpha": alpha}), out, progress=False, generation=1)
         drawn = set(read_log(out / "log.csv")["robot"])
         assert len(drawn) == FAMILY_EPISODES and "nominal" not in drawn, "a new robot each episode"

@@ -27,7 +27,7 @@ def register(sub) -> None:
                    "(configs/robots/NAME.toml, or a path): a new robot each episode, and the "
                    "greedy evaluations that choose table.bin judge over several of its robots")
     p.add_argument("--selection-robots", type=int, metavar="N", help="with --robots: robots of "
-                   "the family each greedy evaluation walks (default 5)")
+                   "the family each greedy evaluation walks (default 50)")
     p.add_argument("--sim", choices=["sim2d", "sim3d"], help="the simulator to train on: sim2d "
                    "(default) or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",

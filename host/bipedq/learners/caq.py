@@ -18,8 +18,8 @@ import numpy as np
 
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
-                                    Policy, checked_array, choose, q_update, row_max)
-from bipedq.learners.daq import DAQConfig, initial_q
+                                    Policy, checked_array, choose, q_update)
+from bipedq.learners.daq import DAQConfig, greedy_row, greedy_value, initial_q, policy_q
 
 
 @dataclass
@@ -69,7 +69,8 @@ class CAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng, greedy_only)
+        row = greedy_row(self.q[phase - 1, state], self.config)
+        a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()
             return Decision({"action": a, "bias_cdeg": bias}, False, a, bias)
@@ -86,7 +87,7 @@ class CAQ:
               terminal: bool) -> None:
         c = self.config
         p, s, a = int(obs["phase"]) - 1, int(obs["state"]), decision.choice
-        next_max = row_max(self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])])
+        next_max = greedy_value(self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])], c)
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = min(beta_m * abs(dq), c.max_mean_step)
@@ -115,7 +116,7 @@ class CAQ:
 
     def policy(self) -> Policy:
         """The table file's one experience: Q, Bm and Bv (Eqs. 4, 7, 8)."""
-        return Policy.single(self.q, self.bias_mean_cdeg, self.bias_var_deg2)
+        return Policy.single(policy_q(self.q, self.config), self.bias_mean_cdeg, self.bias_var_deg2)
 
     def hyper(self) -> dict:
         return asdict(self.config)

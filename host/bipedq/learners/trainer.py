@@ -56,8 +56,10 @@ class RunConfig:
     hyper: dict = field(default_factory=dict)   # overrides of the learner's config dataclass
     robots: str | None = None             # a robot family (configs/robots/NAME.toml or a path):
                                           # a new robot each episode; None: the nominal robot
-    selection_robots: int = 5             # with robots: how many of the family's selection
-                                          # robots each greedy evaluation walks
+    selection_robots: int = 50            # with robots: how many of the family's selection
+                                          # robots each greedy evaluation walks: as many as
+                                          # the held-out judgement (docs/learners.md, "A prior
+                                          # margin"; 20 can all be walked by the prior itself)
     eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
     sim: str = "sim2d"                    # the simulator trained on: sim2d or sim3d
     init: str | None = None               # a trained run (DIR: its checkpoint.npz, else its
@@ -86,6 +88,8 @@ class RunConfig:
         if unknown:
             raise UserError(f"unknown {self.algo} parameter(s) {', '.join(unknown)}: "
                             f"known are {', '.join(sorted(fields))}")
+        if float(self.hyper.get("prior_margin", 0.0)) < 0:
+            raise UserError(f"prior_margin must be >= 0, not {self.hyper['prior_margin']}")
         if self.robots is not None:
             common.load_robot_family(self.robots)
         if self.selection_robots < 1:
