@@ -63,9 +63,11 @@ def _value(v) -> str:
 
 def robustness_lines(rob: RobustnessResults) -> list[str]:
     """The section 'Robustness: robots that are not the model'."""
+    from bipedq.robustness import FAMILY_PRIOR_MARGIN
     trained = (f"Every run trained over family {rob.trained_over!r}, a new robot each episode "
                "(`bipedq report --robots`), with alpha 0.1 and, for CAQ and DAQ, Q starting from the "
-               "family's best constant gait on its selection robots (bipedq.robustness.family_settings; "
+               "family's best constant gait on its selection robots, kept greedy unless another action "
+               f"beats it by a Q margin of {FAMILY_PRIOR_MARGIN} (bipedq.robustness.family_settings; "
                "docs/learners.md, 'Learning over a robot family')."
                if rob.trained_over else
                "Every run trained on the nominal robot alone (`bipedq report --robots FAMILY` trains the "
