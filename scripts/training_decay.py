@@ -45,7 +45,7 @@ import time
 import numpy as np
 
 from bipedq.learners import common
-from bipedq.learners.daq import DAQ, policy_q
+from bipedq.learners.daq import DAQ, with_prior_margin
 from bipedq.learners.trainer import HYPER_CLASSES, RunConfig, load_config_file
 
 CONFIG = "configs/flat_daq_family.toml"
@@ -82,7 +82,7 @@ def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every
     for e in range(episodes):
         steps.append(common.run_episode(env, learner, e, cfg.seed, cfg.steps_per_episode).steps)
         if (e + 1) % snap_every == 0:
-            q = policy_q(learner.q, config)
+            q = with_prior_margin(learner.q, config)
             tables[e + 1], qs[e + 1], vs[e + 1] = q.argmax(-1), learner.q.copy(), visits.copy()
             print(f"  episode {e + 1}: training episodes' mean phases (last {snap_every}) "
                   f"{np.mean(steps[-snap_every:]):.0f}  ({time.time() - t0:.0f} s)", flush=True)

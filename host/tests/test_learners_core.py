@@ -44,9 +44,9 @@ def test_daq_update_is_eq1_per_phase():
     assert np.count_nonzero(daq.q) == 16 + 2      # nothing else moved
 
 
-@pytest.mark.parametrize("learner", [DAQ, CAQ])
-def test_a_prior_margin_keeps_the_prior_greedy_until_another_action_beats_it_by_the_margin(learner):
-    config = (CAQConfig if learner is CAQ else DAQConfig)(prior_action=14, prior_q=-2.6, prior_margin=0.3)
+@pytest.mark.parametrize("learner, config_class", [(DAQ, DAQConfig), (CAQ, CAQConfig)])
+def test_a_prior_margin_keeps_the_prior_greedy_until_another_action_beats_it_by_the_margin(learner, config_class):
+    config = config_class(prior_action=14, prior_q=-2.6, prior_margin=0.3)
     agent = learner(config)
     agent.q[0, 5, 3] = -2.4                      # 0.2 above the prior: not enough
     agent.q[0, 6, 3] = -2.2                      # 0.4 above: the greedy action
@@ -58,7 +58,7 @@ def test_a_prior_margin_keeps_the_prior_greedy_until_another_action_beats_it_by_
     agent.learn(obs(2, 40), d, -0.5, obs(1, 5), terminal=False)
     q_old = config.q_init
     assert agent.q[1, 40, 1] == pytest.approx(q_old + config.alpha * (-0.5 + 0.9 * -2.6 - q_old))
-    plain = learner((CAQConfig if learner is CAQ else DAQConfig)(prior_action=14, prior_q=-2.6))
+    plain = learner(config_class(prior_action=14, prior_q=-2.6))
     plain.q[0, 5, 3] = -2.4
     assert act(plain, obs(1, 5)) == 3             # without a margin, the paper's argmax
 

@@ -40,7 +40,7 @@ class DAQConfig:
     prior_margin: float = 0.0
     """With prior_action: the greedy action stays the prior unless another action's Q beats
     the prior's by more than this, while learning, in Eq. 5's bootstrap and in the exported
-    table (greedy_row). Over a robot family one state is many robots, so Q carries their
+    table (with_prior_margin). Over a robot family one state is many robots, so Q carries their
     spread, and the argmax over 16 near-tied values picks the luckiest: the table drifts off
     a gait that walks more robots (docs/learners.md, "Why the tables get worse"). Keeping a
     baseline policy until the data say otherwise is safe policy improvement (Laroche et al.,
@@ -58,31 +58,22 @@ def initial_q(config: DAQConfig) -> np.ndarray:
     return q
 
 
-def greedy_row(q_row: np.ndarray, config: DAQConfig) -> np.ndarray:
-    """The Q row the greedy choice reads: q_row itself, or with a prior margin a copy whose
-    prior entry is raised by it (so the prior wins unless beaten by more than the margin)."""
-    if config.prior_margin == 0.0 or config.prior_action < 0:
-        return q_row
-    row = q_row.copy()
-    row[int(config.prior_action)] += config.prior_margin
-    return row
-
-
-def greedy_value(q_row: np.ndarray, config: DAQConfig) -> float:
-    """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
-    prior margin, that action's own Q, not the raised one)."""
-    if config.prior_margin == 0.0 or config.prior_action < 0:
-        return row_max(q_row)
-    return float(q_row[int(greedy_row(q_row, config).argmax())])
-
-
-def policy_q(q: np.ndarray, config: DAQConfig) -> np.ndarray:
-    """Q as the table file holds it: the firmware's argmax over it is greedy_row's."""
+def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
+    """The Q values the greedy choice reads, a row or the whole table (the exported one, so the
+    firmware's argmax is the same choice): q itself, or with a prior margin a copy whose prior
+    entries are raised by it (the prior wins unless beaten by more than the margin)."""
     if config.prior_margin == 0.0 or config.prior_action < 0:
         return q
     q = q.copy()
     q[..., int(config.prior_action)] += config.prior_margin
     return q
+
+
+def greedy_value(q_row: np.ndarray, config: DAQConfig) -> float:
+    """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
+    prior margin, that action's own Q, not the raised one)."""
+    raised = with_prior_margin(q_row, config)
+    return row_max(q_row) if raised is q_row else float(q_row[int(raised.argmax())])
 
 
 class DAQ:
@@ -95,7 +86,7 @@ class DAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = greedy_row(self.q[phase - 1, state], self.config)
+        row = with_prior_margin(self.q[phase - 1, state], self.config)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
@@ -116,7 +107,7 @@ class DAQ:
     def policy(self) -> Policy:
         """The table file's one experience: Q with no bias (Eq. 3 alone)."""
         zeros = np.zeros((PHASES, ACTIONS, ELEMENTS))
-        return Policy.single(policy_q(self.q, self.config), zeros, zeros)
+        return Policy.single(with_prior_margin(self.q, self.config), zeros, zeros)
 
     def hyper(self) -> dict:
         return asdict(self.config)
