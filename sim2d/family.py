@@ -30,10 +30,11 @@ FAMILY_DIR = Path(__file__).resolve().parent.parent / "configs" / "robots"
 KINDS = ("scale", "add", "value")
 SPEC_KEYS = set(KINDS) | {"why", "integer", "same"}
 # Seed-sequence tags: the robots that judge a table (held_out) and the ones that choose which
-# greedy policy becomes table.bin during training (selection) never meet the training draws,
-# which come from env.reset(seed=...) alone.
+# greedy policy becomes table.bin during training (selection, then confirmation) never meet
+# the training draws, which come from env.reset(seed=...) alone.
 HELD_OUT_TAG = 0x686F6C64     # "hold"
 SELECTION_TAG = 0x73656C65    # "sele"
+CONFIRMATION_TAG = 0x636F6E66  # "conf"
 
 
 class FamilyError(ValueError):
@@ -91,6 +92,11 @@ class RobotFamily:
     def selection(self, count: int, seed: int = 0) -> list[RobotParams]:
         """`count` robots on which training judges its greedy policies (choosing table.bin)."""
         return [self.robot(SELECTION_TAG, seed, k) for k in range(count)]
+
+    def confirmation(self, count: int, seed: int = 0) -> list[RobotParams]:
+        """`count` robots on which training walks its finalist policies again, fresh to them,
+        to choose table.bin (trainer.confirm_finalists): neither selection nor held-out robots."""
+        return [self.robot(CONFIRMATION_TAG, seed, k) for k in range(count)]
 
     def extremes(self) -> list[tuple[Range, str, RobotParams]]:
         """One parameter at a time: (range, 'low' | 'high', the nominal robot with that range

@@ -107,8 +107,11 @@ def best_constant_action(terrain: str, max_steps: int | None = None,
     return action, walks[action]
 
 
+BEST_FAMILY_CONSTANT_ROBOTS = 30    # selection robots the family's constant gait is chosen on
+
+
 @functools.lru_cache(maxsize=16)      # a family is a frozen dataclass: hashable
-def best_family_constant(terrain: str, family, max_steps: int, count: int = 30,
+def best_family_constant(terrain: str, family, max_steps: int, count: int = BEST_FAMILY_CONSTANT_ROBOTS,
                          sim: str = "sim2d") -> int:
     """The paradigm action that, held constant, walks best on `count` selection robots of the
     family (robots that training judges on too, never the held-out ones). 30, not 10: on

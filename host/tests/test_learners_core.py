@@ -14,8 +14,8 @@ from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.common import Decision
 from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, Experience, cells_moved, ktl_reward
-from bipedq.learners.trainer import (BestPolicy, RunConfig, _separate_greedy, read_checkpoint,
-                                     read_eval_log, read_log, train)
+from bipedq.learners.trainer import (Finalists, RunConfig, _separate_greedy, read_checkpoint,
+                                     read_eval_log, read_log, save_checkpoint, train)
 from learners_toyenv import toy_factory
 
 
@@ -122,11 +122,29 @@ def test_ktl_scores_an_episode_that_ends_crossed_by_eq10_not_as_a_fall():
 
 
 def test_the_best_policy_prefers_a_crossing_to_a_longer_walk_that_falls():
-    best, learner = BestPolicy(), DAQ()
+    best, learner = Finalists(), DAQ()
     best.offer(25, common.EpisodeResult(25, 78, 0.69, True, -12.0, 0), learner)
     best.offer(50, common.EpisodeResult(50, 71, 0.71, False, -3.0, 0, crossed=True), learner)
     best.offer(75, common.EpisodeResult(75, 100, 0.65, False, -4.0, 0), learner)   # slow, no cross
-    assert (best.episode, best.crossed) == (50, True)
+    assert (best.table.episode, best.table.crossed) == (50, True)
+
+
+def test_finalists_keep_the_best_evaluations_earlier_first_on_ties_and_survive_a_checkpoint(tmp_path):
+    finalists, learner = Finalists(3), DAQ()
+    for episode, steps, distance in [(0, 280.0, 2.1), (25, 300.0, 2.0), (50, 250.0, 3.0),
+                                     (75, 300.0, 2.0), (100, 290.0, 1.0), (125, 300.0, 2.5)]:
+        learner.q[:] = episode          # each evaluation's policy is told apart by its Q
+        finalists.offer(episode, common.EpisodeResult(episode, int(steps), distance, False, 0.0, 0), learner)
+    assert [c.episode for c in finalists.kept] == [125, 25, 75]   # 75 ties 25: the earlier stays ahead
+    assert finalists.table.episode == 125 and np.all(finalists.table.arrays["q"] == 125)
+    finalists.chosen = finalists.kept[2]                         # as confirm_finalists would
+    cfg = RunConfig("daq", "flat", 125, robots="bioloid")
+    save_checkpoint(tmp_path / "c.npz", cfg, learner, 125, finalists=finalists)
+    meta, _ = read_checkpoint(tmp_path / "c.npz")
+    assert meta["best"]["episode"] == 75 and np.all(meta["best_arrays"]["q"] == 75)   # table.bin's
+    again = Finalists.from_checkpoint(3, meta)
+    assert [(c.episode, c.steps, float(c.arrays["q"][0, 0, 0])) for c in again.kept] == \
+        [(125, 300, 125.0), (25, 300, 25.0), (75, 300, 75.0)]
 
 
 def _expert(drift_y):

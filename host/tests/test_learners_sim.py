@@ -9,7 +9,7 @@ import pytest
 from bipedq.cli import main
 from bipedq.evaluate import evaluate_table, load_table
 from bipedq.learners import common
-from bipedq.learners.trainer import RunConfig, read_eval_log, read_log, train
+from bipedq.learners.trainer import RunConfig, read_checkpoint, read_eval_log, read_log, train
 from bipedq_core import task
 
 pytest.importorskip("sim2d")
@@ -152,8 +152,10 @@ def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
 # Over a robot family (issue 11). The untrained table (every Q ties: E_short everywhere) walks
 # 300 flat phases on 41 of the 50 held-out bioloid robots; SE_short held constant on 47. A short
 # training over the family that starts from SE_short (prior_action) with alpha 0.1 keeps that
-# (47, seed 0); with Table 1's alpha 0.9 the same training loses it (36): one robot's lucky step
-# rewrites an entry. (Measured with sim2d's both-planes foot boards; before them: 25, 29, 29, 8.)
+# (47, seed 0); with Table 1's alpha 0.9 the same training's last policy loses it (36 before
+# the finalists): one robot's lucky step rewrites an entry. table.bin does not ship that loss:
+# its finalists, the prior among them, are walked again on fresh robots (47). (Measured with
+# sim2d's both-planes foot boards; before them: 25, 29, 29, 8.)
 # docs/learners.md, "Learning over a robot family", has the full-schedule figures.
 FAMILY_EPISODES = 300
 FAMILY_HYPER = {"decay_T": task.decay_T_for(FAMILY_EPISODES), "prior_action": 14.0}
@@ -168,16 +170,44 @@ def _family_full(table, count=50) -> int:
 
 def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_table(tmp_path):
     from bipedq.learners.daq import DAQ
-    from bipedq.learners.trainer import export_table
+    from bipedq.learners.trainer import export_table, make_learner
     export_table(tmp_path / "untrained.bin", DAQ(), generation=1)
     untrained = _family_full(load_table(tmp_path / "untrained.bin"))
-    results = {}
+    results, last = {}, {}
     for alpha in (0.1, 0.9):
         out = tmp_path / f"alpha{alpha}"
-        train(RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid", selection_robots=5,
-                        hyper={**FAMILY_HYPER, "alpha": alpha}), out, progress=False, generation=1)
+        cfg = RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid", selection_robots=5,
+                        hyper={**FAMILY_HYPER, "alpha": alpha})
+        train(cfg, out, progress=False, generation=1)
         drawn = set(read_log(out / "log.csv")["robot"])
         assert len(drawn) == FAMILY_EPISODES and "nominal" not in drawn, "a new robot each episode"
         results[alpha] = _family_full(load_table(out))
+        learner = make_learner(cfg)
+        learner.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])    # the run's last policy
+        export_table(out / "last.bin", learner, generation=1)
+        last[alpha] = _family_full(load_table(out / "last.bin"))
     assert results[0.1] > untrained, (results, untrained)
-    assert results[0.9] < untrained, (results, untrained)
+    assert last[0.9] < untrained <= results[0.9], (last, results, untrained)
+
+
+def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp_path):
+    # table.bin's policy is the best of many greedy evaluations on the same selection robots, so
+    # the luckiest on them (docs/learners.md, "Finalists"). The best few, the untrained policy
+    # (here the SE_short prior) among them, walk again on robots fresh to them; the best there is
+    # what table.bin holds.
+    import csv
+    cfg = RunConfig("daq", "flat", 40, 0, max_steps=60, robots="bioloid", selection_robots=3,
+                    finalists=3, eval_every=10, hyper={"decay_T": 5.0, "prior_action": 14.0, "alpha": 0.9})
+    train(cfg, tmp_path, progress=False, generation=1)
+    with open(tmp_path / "finalists.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    evals = read_eval_log(tmp_path / "eval.csv")
+    on_selection = sorted(zip(-evals["crossed"], -evals["steps"], -evals["distance_m"], evals["episode"]))
+    assert [int(r["episode"]) for r in rows] == [int(e) for *_, e in on_selection[:3]], "the 3 best"
+    fresh = lambda r: (int(r["confirm_crossed"]), float(r["confirm_steps"]), float(r["confirm_distance_m"]))  # noqa: E731
+    chosen = [r for r in rows if r["chosen"] == "1"]
+    assert len(chosen) == 1 and fresh(chosen[0]) == max(fresh(r) for r in rows)
+    meta, _ = read_checkpoint(tmp_path / "checkpoint.npz")
+    assert meta["best"]["episode"] == int(chosen[0]["episode"])         # table.bin's policy
+    family = common.load_robot_family("bioloid")
+    assert not set(map(repr, family.confirmation(3))) & set(map(repr, family.selection(3) + family.held_out(3)))

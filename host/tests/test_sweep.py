@@ -276,6 +276,13 @@ def test_a_failing_run_does_not_stop_the_others(tmp_path, where, request):
     assert "failed flat_caq-seed0" in (out / "sweep.log").read_text()
 
 
+def test_one_local_worker_runs_job_after_job_in_a_relative_folder(tmp_path, monkeypatch):
+    # Each job runs in the sweep's folder; the next one, in the same worker, must find it again.
+    monkeypatch.chdir(tmp_path)
+    outcome, shown = _run(_sweep_file(tmp_path, GRID_2X2), Path("out"), executor.LocalRunner(1))
+    assert not outcome.failed and len(outcome.results) == 6, shown
+
+
 def test_the_example_sweeps_expand(tmp_path):
     for path in sorted((ROOT / "configs" / "sweeps").glob("*.toml")):
         runs = grid.load_sweep(path).runs

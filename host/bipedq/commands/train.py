@@ -28,6 +28,10 @@ def register(sub) -> None:
                    "greedy evaluations that choose table.bin judge over several of its robots")
     p.add_argument("--selection-robots", type=int, metavar="N", help="with --robots: robots of "
                    "the family each greedy evaluation walks (default 50)")
+    p.add_argument("--finalists", type=int, metavar="N", help="with --robots: the N best greedy "
+                   "evaluations (the untrained policy competes too) walk again at the end on as "
+                   "many fresh robots as --selection-robots; the best there becomes table.bin "
+                   "(finalists.csv; default 5)")
     p.add_argument("--sim", choices=["sim2d", "sim3d"], help="the simulator to train on: sim2d "
                    "(default) or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -92,7 +96,8 @@ def build_config(args):
                        ("seed", args.seed), ("experiences", args.experience),
                        ("max_steps", args.max_steps), ("reward_lambda", args.reward_lambda),
                        ("eval_every", args.eval_every), ("robots", args.robots),
-                       ("selection_robots", args.selection_robots), ("sim", args.sim),
+                       ("selection_robots", args.selection_robots), ("finalists", args.finalists),
+                       ("sim", args.sim),
                        ("init", args.init), ("episode_offset", args.explore_from)):
         if value is not None:
             data[key] = value

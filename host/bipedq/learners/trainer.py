@@ -38,6 +38,10 @@ LOG_TEXT_FIELDS = ("robot",)     # the robot walked: "nominal" or the family dra
 # For a run over a robot family, steps / distance_m / fallen / crossed of eval.csv are the mean
 # steps and distance and the counts fallen and crossed over its selection robots.
 EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen", "crossed"]
+# finalists.csv (a family run): each finalist's figures on the selection robots, then on the
+# confirmation robots, and which one table.bin holds.
+FINALIST_FIELDS = ["episode", "selection_steps", "selection_distance_m", "selection_crossed",
+                   "confirm_steps", "confirm_distance_m", "confirm_fallen", "confirm_crossed", "chosen"]
 ALGO_TERRAINS = {"daq": ("flat", "uphill", "downhill"), "caq": ("flat", "uphill", "downhill"),
                  "ktl": ("seesaw",)}
 HYPER_CLASSES = {"daq": DAQConfig, "caq": CAQConfig, "ktl": KTLConfig}
@@ -60,6 +64,10 @@ class RunConfig:
                                           # robots each greedy evaluation walks: as many as
                                           # the held-out judgement (docs/learners.md, "A prior
                                           # margin"; 20 can all be walked by the prior itself)
+    finalists: int = 5                    # with robots: the best greedy evaluations kept, the
+                                          # untrained policy (the prior) among them, and walked
+                                          # again on as many fresh confirmation robots at the
+                                          # end; the best there becomes table.bin (finalists.csv)
     eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
     sim: str = "sim2d"                    # the simulator trained on: sim2d or sim3d
     init: str | None = None               # a trained run (DIR: its checkpoint.npz, else its
@@ -94,6 +102,8 @@ class RunConfig:
             common.load_robot_family(self.robots)
         if self.selection_robots < 1:
             raise UserError(f"selection_robots must be at least 1, not {self.selection_robots}")
+        if self.finalists < 1:
+            raise UserError(f"finalists must be at least 1, not {self.finalists}")
         common.check_sim(self.sim)
         if self.episode_offset < 0:
             raise UserError(f"episode_offset must be >= 0, not {self.episode_offset}")
@@ -196,15 +206,20 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 
 def save_checkpoint(path: Path, cfg: RunConfig, learner, episodes_done: int,
-                    train_s: float = 0.0, best: "BestPolicy | None" = None) -> None:
-    """train_s: wall time spent training so far (over resumes), for reports; not a result."""
+                    train_s: float = 0.0, finalists: "Finalists | None" = None) -> None:
+    """train_s: wall time spent training so far (over resumes), for reports; not a result.
+    "best" is the policy table.bin holds (init_learner and reexport_table read it); "finalists"
+    the evaluations it is chosen from, kept for a resume."""
     meta = {"format": CHECKPOINT_FORMAT, "episodes_done": episodes_done, "train_s": round(train_s, 3),
             "config": dataclasses.asdict(cfg)}
     arrays = {f"learner_{k}": v for k, v in learner.arrays().items()}
-    if best is not None and best.arrays is not None:
-        meta["best"] = {"episode": best.episode, "steps": best.steps, "distance_m": best.distance_m,
-                        "crossed": best.crossed}
-        arrays.update({f"best_{k}": v for k, v in best.arrays.items()})
+    table = finalists.table if finalists is not None else None
+    if table is not None:
+        meta["best"] = table.figures()
+        arrays.update({f"best_{k}": v for k, v in table.arrays.items()})
+        meta["finalists"] = [c.figures() for c in finalists.kept]
+        for i, c in enumerate(finalists.kept):
+            arrays.update({f"finalist{i}_{k}": v for k, v in c.arrays.items()})
     buf = io.BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta)), **arrays)
     _atomic_write(path, buf.getvalue())
@@ -217,6 +232,11 @@ def read_checkpoint(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
             meta = json.loads(str(z["meta"]))
             arrays = {k[len("learner_"):]: z[k] for k in z.files if k.startswith("learner_")}
             best = {k[len("best_"):]: z[k] for k in z.files if k.startswith("best_")}
+            finalists: dict[int, dict] = {}
+            for k in z.files:
+                if k.startswith("finalist"):
+                    i, name = k[len("finalist"):].split("_", 1)
+                    finalists.setdefault(int(i), {})[name] = z[k]
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as e:
         raise UserError(f"checkpoint {path} is corrupt ({type(e).__name__}: {e}); "
                         "delete it to start over") from None
@@ -224,6 +244,8 @@ def read_checkpoint(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise UserError(f"checkpoint {path} has an unknown format; delete it to start over")
     if best:
         meta["best_arrays"] = best
+    if finalists:
+        meta["finalist_arrays"] = [finalists[i] for i in sorted(finalists)]
     return meta, arrays
 
 
@@ -325,28 +347,94 @@ class _StopRequest:
 
 
 @dataclass
-class BestPolicy:
-    """The best greedy policy evaluated so far: one that crossed the seesaw first, then most
-    phases walked, then farthest (a crossing ends the episode, so it can be shorter). table.bin
-    holds it, not the last one: with alpha = 0.9 one fall rewrites the Q entry of a state the
-    walk passes every gait cycle, so the last policy of a run can fall where an earlier one
-    walked (docs/learners.md, "Evaluation")."""
-    episode: int = -1
-    steps: int = -1
-    distance_m: float = 0.0
-    crossed: bool = False
-    arrays: dict | None = None
+@dataclass
+class Candidate:
+    """One greedy evaluation that table.bin may hold: its episode, its figures (one robot's, or
+    the mean and counts over the selection robots) and the learner's arrays then."""
+    episode: int
+    steps: float
+    distance_m: float
+    crossed: int
+    arrays: dict
+
+    def key(self) -> tuple:
+        return (self.crossed, self.steps, self.distance_m)
+
+    def figures(self) -> dict:
+        return {"episode": self.episode, "steps": self.steps, "distance_m": self.distance_m,
+                "crossed": self.crossed}
+
+
+class Finalists:
+    """The greedy policies table.bin is chosen from: the `size` best evaluations so far, one that
+    crossed the seesaw first, then most phases walked, then farthest (a crossing ends the
+    episode, so it can be shorter). table.bin holds the best, not the last: with alpha = 0.9
+    one fall rewrites the Q entry of a state the walk passes every gait cycle, so the last
+    policy of a run can fall where an earlier one walked (docs/learners.md, "Evaluation").
+    On the nominal robot size is 1. Over a family the best of ~100 evaluations on the same
+    selection robots is the luckiest on them (a winner's curse), so the finalists are walked
+    again on fresh robots at the end (confirm)."""
+
+    def __init__(self, size: int = 1, kept: list[Candidate] | None = None):
+        self.size = size
+        self.kept = sorted(kept or [], key=Candidate.key, reverse=True)[:size]
+        self.chosen: Candidate | None = None      # set by confirm_finalists
+
+    @classmethod
+    def from_checkpoint(cls, size: int, meta: dict) -> "Finalists":
+        """The finalists a checkpoint kept (one written before there were finalists: its best)."""
+        if "finalists" in meta:
+            return cls(size, [Candidate(**f, arrays=a) for f, a in zip(meta["finalists"], meta["finalist_arrays"])])
+        if "best" in meta:
+            return cls(size, [Candidate(**meta["best"], arrays=meta["best_arrays"])])
+        return cls(size)
+
+    @property
+    def best(self) -> Candidate | None:
+        return self.kept[0] if self.kept else None
+
+    @property
+    def table(self) -> Candidate | None:
+        """The policy table.bin holds: the confirmed one, else the best on the selection robots."""
+        return self.chosen or self.best
 
     def offer(self, episode: int, r: "common.EpisodeResult | Judgement", learner) -> None:
-        if (r.crossed, r.steps, r.distance_m) > (self.crossed, self.steps, self.distance_m):
-            self.episode, self.steps, self.distance_m, self.crossed = episode, r.steps, r.distance_m, r.crossed
-            self.arrays = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
+        c = Candidate(episode, r.steps, r.distance_m, int(r.crossed), {})
+        if len(self.kept) == self.size and c.key() <= self.kept[-1].key():
+            return
+        c.arrays = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
+        # a tie keeps the earlier policy ahead (as the single best did: only a better one replaced it)
+        at = next((i for i, k in enumerate(self.kept) if c.key() > k.key()), len(self.kept))
+        self.kept = (self.kept[:at] + [c] + self.kept[at:])[:self.size]
+        self.chosen = None
+
+
+def confirm_finalists(env, learner, cfg: "RunConfig", robots: list, finalists: Finalists,
+                      path: Path) -> Candidate:
+    """Walk each finalist greedily on `robots` (fresh ones: the family's confirmation stream)
+    and choose the best there, by the same order as on the selection robots; ties keep the
+    selection's order. Its figures on the selection robots are biased upward by being the best
+    of many; on fresh robots each finalist's are not. DIR/finalists.csv lists both."""
+    judged = []
+    for c in finalists.kept:
+        learner.load_arrays(c.arrays)
+        r = judge_greedy(env, learner, c.episode, cfg, robots)
+        judged.append((c, r))
+    chosen = max(judged, key=lambda cr: (cr[1].crossed, cr[1].steps, cr[1].distance_m))[0]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(FINALIST_FIELDS)
+        for c, r in judged:
+            w.writerow([c.episode, f"{c.steps:.2f}", f"{c.distance_m:.4f}", int(c.crossed),
+                        f"{r.steps:.2f}", f"{r.distance_m:.4f}", int(r.fallen), int(r.crossed), int(c is chosen)])
+    finalists.chosen = chosen
+    return chosen
 
 
 @dataclass
 class Judgement:
     """A greedy policy judged on several robots: crossed and fallen are counts, steps and
-    distance_m means (BestPolicy compares crossings, then steps, then distance)."""
+    distance_m means (Finalists compares crossings, then steps, then distance)."""
     steps: float
     distance_m: float
     fallen: int
@@ -389,7 +477,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     eval_path = out / "eval.csv"
     learner = (learner_factory or make_learner)(cfg)
     done, spent_before = 0, 0.0
-    best = BestPolicy()
+    finalists = Finalists(cfg.finalists if cfg.robots else 1)
     if resume:
         if not ckpt.exists():
             raise UserError(f"--resume: {out} holds no checkpoint.npz to resume from")
@@ -402,8 +490,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         learner.load_arrays(arrays)
         done = int(meta["episodes_done"])
         spent_before = float(meta.get("train_s", 0.0))
-        if "best" in meta:
-            best = BestPolicy(**meta["best"], arrays=meta["best_arrays"])
+        finalists = Finalists.from_checkpoint(finalists.size, meta)
         _rewrite_log(log_path, _log_rows(log_path)[:done])   # rows past the checkpoint re-run
         _rewrite_log(eval_path, [r for r in _log_rows(eval_path) if int(r["episode"]) <= done],
                      EVAL_FIELDS)
@@ -440,8 +527,10 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
             evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
                             "fallen": int(r.fallen), "crossed": int(r.crossed)})
             eval_file.flush()
-            if episode > 0:              # the untrained policy is the curves' baseline only
-                best.offer(episode, r, learner)
+            # The untrained policy is the curves' baseline only, on the nominal robot; over a
+            # family it is the gait prior, which a table must beat on fresh robots to replace.
+            if episode > 0 or family is not None:
+                finalists.offer(episode, r, learner)
 
         if done == 0 and greedy_evals:
             evaluate(0)
@@ -462,12 +551,18 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
                 evaluate(done)
             bar.update(1)
             bar.set_postfix_str(f"steps {r.steps}, {r.distance_m:.2f} m, falls {falls}, "
-                                f"best greedy {best.steps}", refresh=False)
+                                f"best greedy {finalists.best.steps if finalists.best else '-'}",
+                                refresh=False)
             if done % cfg.checkpoint_every == 0 and done < cfg.episodes:
-                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
-        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, best)
-    if not interrupted:        # the checkpoint holds the last policy; table.bin the best one
-        if best.arrays is not None:
-            learner.load_arrays(best.arrays)
+                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists)
+        if not interrupted and family is not None and finalists.kept:
+            last = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
+            confirm_finalists(env, learner, cfg, family.confirmation(cfg.selection_robots, cfg.seed),
+                              finalists, out / "finalists.csv")
+            learner.load_arrays(last)
+        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists)
+    if not interrupted:        # the checkpoint holds the last policy; table.bin the chosen one
+        if finalists.table is not None:
+            learner.load_arrays(finalists.table.arrays)
         export_table(table_path, learner, generation=generation or int(time.time()))
     return TrainSummary(out, done, interrupted, time.perf_counter() - t0, done - start)

@@ -24,7 +24,9 @@ DIFFERENCES = [
     "an untrained learner E_short, which walks on flat ground (docs/learners.md).",
     "- table.bin is the best of the greedy evaluations the trainer runs every 25 episodes "
     "(eval.csv), not the last policy: with alpha = 0.9 one fall rewrites a Q entry the walk "
-    "passes every gait cycle. The section 'The final tables' shows these.",
+    "passes every gait cycle. Over a robot family the 5 best, the untrained policy among them, "
+    "walk again on fresh robots and the best there is table.bin (finalists.csv; docs/learners.md, "
+    "'Finalists'). The section 'The final tables' shows these.",
     "- sim2d's soles are 4 mm rockers and its bodies are damped (30% of velocity kept per second), "
     "standing in for rubber soles and servo friction; without the damping a wrong action made the "
     "robot fall up to 160 phases later and nothing could be learned (docs/sim2d.md, Learnability).",
@@ -63,7 +65,7 @@ def _value(v) -> str:
 
 def robustness_lines(rob: RobustnessResults) -> list[str]:
     """The section 'Robustness: robots that are not the model'."""
-    from bipedq.robustness import FAMILY_PRIOR_MARGIN
+    from bipedq.robustness import BEST_FAMILY_CONSTANT_ROBOTS, FAMILY_PRIOR_MARGIN
     trained = (f"Every run trained over family {rob.trained_over!r}, a new robot each episode "
                "(`bipedq report --robots`), with alpha 0.1 and, for CAQ and DAQ, Q starting from the "
                "family's best constant gait on its selection robots, kept greedy unless another action "
@@ -81,9 +83,9 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
         "phases, then distance), walked on the same robots (bipedq.robustness, as `bipedq evaluate DIR "
         f"--robots {rob.family} --count {rob.count} --one-at-a-time`). {trained} 'Full' is the whole "
         "episode (300 phases on flat, 100 on the slopes) or, on the seesaw, the board crossed. The "
-        "last two columns are the stronger baseline: the constant action that does best on 10 of "
-        "the family's selection robots (never the held-out ones), the open-loop gait a builder "
-        "would pick after trying all 16 on a few robots.",
+        "last two columns are the stronger baseline: the constant action that does best on "
+        f"{BEST_FAMILY_CONSTANT_ROBOTS} of the family's selection robots (never the held-out ones), the "
+        "open-loop gait a builder would pick after trying all 16 on a few robots.",
         "",
         "| run | seed | constant action | nominal robot: table | nominal robot: constant "
         "| held-out full: table | held-out full: constant | held-out mean distance: table "

@@ -170,7 +170,9 @@ class LocalRunner:
         return f"{self.processes} local process" + ("es" if self.processes > 1 else "")
 
     def submit(self, job: Job, root: Path) -> None:
-        self._futures[self._pool.submit(_local_call, job.key, job.fn, job.arg, str(root))] = job.key
+        # Absolute: a worker runs job after job, and each one's chdir would move a relative root.
+        self._futures[self._pool.submit(_local_call, job.key, job.fn, job.arg,
+                                        str(Path(root).resolve()))] = job.key
 
     def busy(self) -> bool:
         return any(not f.done() for f in self._futures)

@@ -40,7 +40,8 @@ from bipedq.sweep.jobs import TrainRun, parse_train_args
 # [run] keys -> (bipedq train option, type)
 RUN_KEYS = {"episodes": ("--episodes", int), "eval_every": ("--eval-every", int),
             "max_steps": ("--max-steps", int), "reward_lambda": ("--reward-lambda", float),
-            "selection_robots": ("--selection-robots", int), "generation": ("--generation", int)}
+            "selection_robots": ("--selection-robots", int), "finalists": ("--finalists", int),
+            "generation": ("--generation", int)}
 AXES = ("algo", "terrain", "seeds", "robots", "sim", "set")
 GRID_KEYS = set(AXES) | {"name", "experiences"} | set(RUN_KEYS)
 TOP_KEYS = {"description", "run", "grid"}
