@@ -22,6 +22,7 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--init-runs", default="runs/flat_{algo}")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--algos", nargs="+", default=["daq", "caq"], choices=["daq", "caq"])
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     from bipedq.evaluate import evaluate_table
@@ -30,7 +31,7 @@ def main() -> int:
     robots = common.load_robot_family("bioloid").held_out(args.robots, 0)
     overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
     results = []
-    for algo in ("daq", "caq"):
+    for algo in args.algos:
         init = lor.prepare_init(Path(args.init_runs.format(algo=algo)), args.out / f"init_{algo}")
         meta, _ = trainer.read_checkpoint(init / "checkpoint.npz")
         for i, robot in enumerate(robots):
@@ -50,7 +51,7 @@ def main() -> int:
                             "last5_m": round(float(np.mean(log["distance_m"][-5:])), 4)})
             print(json.dumps({k: v for k, v in results[-1].items() if k != "steps"}), flush=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    for algo in ("daq", "caq"):
+    for algo in args.algos:
         rs = [r for r in results if r["algo"] == algo]
         print(f"{algo}: greedy distance before {np.mean([r['before_m'] for r in rs]):.3f} m, after "
               f"{np.mean([r['after_m'] for r in rs]):.3f} m, last-5 {np.mean([r['last5_m'] for r in rs]):.3f} m, "
