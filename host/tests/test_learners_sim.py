@@ -152,10 +152,11 @@ def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
 # Over a robot family (issue 11). The untrained table (every Q ties: E_short everywhere) walks
 # 300 flat phases on 41 of the 50 held-out bioloid robots; SE_short held constant on 47. A short
 # training over the family that starts from SE_short (prior_action) with alpha 0.1 keeps that
-# (47, seed 0); with Table 1's alpha 0.9 the same training's last policy loses it (36 before
-# the finalists): one robot's lucky step rewrites an entry. table.bin does not ship that loss:
-# its finalists, the prior among them, are walked again on fresh robots (47). (Measured with
-# sim2d's both-planes foot boards; before them: 25, 29, 29, 8.)
+# (47, seed 0); with Table 1's alpha 0.9 the same training loses it (its best evaluation on
+# the selection robots walked 36 before there were finalists, its last policy fewer than the
+# untrained table): one robot's lucky step rewrites an entry. table.bin does not ship that
+# loss: its finalists, the prior among them, walk again on fresh robots, where the prior wins
+# (47). (Measured with sim2d's both-planes foot boards; before them: 25, 29, 29, 8.)
 # docs/learners.md, "Learning over a robot family", has the full-schedule figures.
 FAMILY_EPISODES = 300
 FAMILY_HYPER = {"decay_T": task.decay_T_for(FAMILY_EPISODES), "prior_action": 14.0}
