@@ -174,8 +174,8 @@ def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_tab
     from bipedq.learners.trainer import export_table, make_learner
     export_table(tmp_path / "untrained.bin", DAQ(), generation=1)
     untrained = _family_full(load_table(tmp_path / "untrained.bin"))
-    results, last = {}, {}
-    for alpha in (0.1, 0.9):
+    results = {}
+    for alpha in (0.1, 0.9):            # 0.9 last: its run is the one whose last policy is judged
         out = tmp_path / f"alpha{alpha}"
         cfg = RunConfig("daq", "flat", FAMILY_EPISODES, 0, robots="bioloid", selection_robots=5,
                         hyper={**FAMILY_HYPER, "alpha": alpha})
@@ -183,12 +183,12 @@ def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_tab
         drawn = set(read_log(out / "log.csv")["robot"])
         assert len(drawn) == FAMILY_EPISODES and "nominal" not in drawn, "a new robot each episode"
         results[alpha] = _family_full(load_table(out))
-        learner = make_learner(cfg)
-        learner.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])    # the run's last policy
-        export_table(out / "last.bin", learner, generation=1)
-        last[alpha] = _family_full(load_table(out / "last.bin"))
+    learner = make_learner(cfg)
+    learner.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])    # alpha 0.9's last policy
+    export_table(tmp_path / "last.bin", learner, generation=1)
+    last = _family_full(load_table(tmp_path / "last.bin"))
     assert results[0.1] > untrained, (results, untrained)
-    assert last[0.9] < untrained <= results[0.9], (last, results, untrained)
+    assert last < untrained <= results[0.9], (last, results, untrained)
 
 
 def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp_path):
