@@ -347,7 +347,6 @@ class _StopRequest:
 
 
 @dataclass
-@dataclass
 class Candidate:
     """One greedy evaluation that table.bin may hold: its episode, its figures (one robot's, or
     the mean and counts over the selection robots) and the learner's arrays then."""
