@@ -94,6 +94,21 @@ def test_caq_keeps_bias_physical_after_a_fall():
     assert np.all(caq.bias_mean_cdeg[0, 0] <= 250.0)
 
 
+def test_a_negative_beta_n_moves_the_bias_mean_away_from_a_worse_bias_and_keeps_it_in_range():
+    caq = CAQ(CAQConfig(beta_p=0.1, beta_n=-0.1))     # Eq. 6 as Bm += 0.1 dQ (B - Bm)
+    caq.bias_mean_cdeg[0, 3] = 50.0
+    b = np.full(7, 150.0)
+    d = Decision({"action": 3, "bias_cdeg": b}, False, 3, b)
+    caq.q[0, 5, 3] = +2.0                              # dQ = -2: B did worse than expected
+    caq.learn(obs(1, 5), d, 0.0, obs(2, 6), terminal=True)
+    assert caq.bias_mean_cdeg[0, 3] == pytest.approx(np.full(7, 50.0 - 0.1 * 2 * 100))
+    # a fall's |dQ| = 10 caps the step at 1: away by B - Bm at most, and never past the limit
+    caq.bias_mean_cdeg[0, 3] = -250.0
+    caq.q[0, 5, 3] = 0.0
+    caq.learn(obs(1, 5), d, -10.0, obs(2, 6), terminal=True)
+    assert caq.bias_mean_cdeg[0, 3] == pytest.approx(np.full(7, -caq.config.bm_limit_cdeg))
+
+
 def test_caq_samples_bias_around_the_mean_with_the_variance_spread():
     caq = CAQ()
     caq.bias_mean_cdeg[0, :, :] = 50.0

@@ -28,7 +28,12 @@ class CAQConfig(DAQConfig):
     beta_p: float = 0.6
     """Bias-mean rate when dQ >= 0, the sampled bias did better than expected (Eq. 7, Table 1)."""
     beta_n: float = 0.4
-    """Bias-mean rate when dQ < 0 (Eq. 7, Table 1). beta_p > beta_n > 0."""
+    """Bias-mean rate when dQ < 0 (Eq. 7, Table 1). The paper asks beta_p > beta_n > 0, so Eq. 6
+    moves Bm toward every sampled B; only beta_p - beta_n of the step follows dQ's sign, the
+    rest is the sampled noise. A negative beta_n moves Bm away from a B that did worse: with
+    beta_n = -beta_p, Eq. 6 becomes Bm += beta_p dQ (B - Bm), a step along the sampled gradient
+    of Q (Gullapalli's SRV unit, REINFORCE with Q as the baseline). docs/learning_on_robot.md
+    measures both on the robot."""
     beta_v: float = 0.1
     """Rate of the variance update, Eq. 8 (no value in the paper). 0.1 averages |dQ| over the
     last ~10 visits of an action, so one surprising step does not reopen exploration."""
@@ -92,7 +97,11 @@ class CAQ:
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = min(beta_m * abs(dq), c.max_mean_step)
         bm = self.bias_mean_cdeg[p, a]
-        bm += step * (decision.bias_cdeg - bm)                                         # Eq. 6
+        if step >= 0:
+            bm += step * (decision.bias_cdeg - bm)                                     # Eq. 6
+        else:            # beta_n < 0: away from a B that did worse, at most as far as B is
+            bm += max(step, -c.max_mean_step) * (decision.bias_cdeg - bm)
+            np.clip(bm, -c.bm_limit_cdeg, c.bm_limit_cdeg, out=bm)
         bv = self._bv[p][a]
         bv += c.beta_v * (abs(dq) - bv)                 # Eq. 8: Bv <- Bv + beta_v (|dQ| - Bv)
         bv = min(max(bv, c.bv_min_deg2), c.bv_max_deg2)
