@@ -10,6 +10,7 @@ terrain unchanged), on a real robot by a person (a prompt, Enter on stdin) or a 
 """
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -86,6 +87,18 @@ def init_episodes(init_dir: str | Path) -> int:
     fine-tuning run's exploration continues from."""
     ckpt = Path(init_dir) / "checkpoint.npz"
     return int(trainer.read_checkpoint(ckpt)[0].get("episodes_done", 0)) if ckpt.exists() else 0
+
+
+def init_hyper(init_dir: str | Path, algo: str) -> dict:
+    """The learner parameters of the run in init_dir (its checkpoint's; {} for a table alone),
+    those that algo's learner has: fine-tuning goes on with the run's alpha, prior and margin,
+    not Table 1's, unless --config or --set says otherwise."""
+    ckpt = Path(init_dir) / "checkpoint.npz"
+    if not ckpt.exists() or algo not in trainer.HYPER_CLASSES:   # RunConfig names a bad algo
+        return {}
+    hyper = trainer.read_checkpoint(ckpt)[0]["config"].get("hyper", {})
+    known = {f.name for f in dataclasses.fields(trainer.HYPER_CLASSES[algo])}
+    return {k: v for k, v in hyper.items() if k in known}
 
 
 def upload_init_table(link, init_dir: str | Path, progress=None) -> int | None:

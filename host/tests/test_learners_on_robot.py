@@ -74,3 +74,20 @@ def test_the_robots_env_has_sim2ds_spaces():
     from sim2d.env import BioloidEnv
     robot, sim = RobotEnv(link=None), BioloidEnv("flat")
     assert robot.observation_space == sim.observation_space and robot.action_space == sim.action_space
+
+
+def test_fine_tuning_goes_on_with_the_init_runs_learner_parameters_unless_set(tmp_path):
+    from bipedq.cli import build_parser
+    from bipedq.commands.train import build_config
+    cfg = trainer.RunConfig(algo="caq", terrain="flat", episodes=3, seed=2,
+                            hyper={"alpha": 0.1, "prior_action": 14, "prior_margin": 0.3, "beta_p": 0.1})
+    trainer.train(cfg, tmp_path / "sim", progress=False, env_factory=toy_factory, greedy_evals=False)
+    train = lambda *extra: build_config(build_parser().parse_args(   # noqa: E731
+        ["train", "--init", str(tmp_path / "sim"), "--terrain", "flat", "--episodes", "5",
+         "--out", str(tmp_path / "robot"), *extra]))
+    tuned = train("--algo", "caq", "--set", "beta_p=0.2", "--set", "beta_n=-0.2")
+    assert tuned.hyper == {"alpha": 0.1, "prior_action": 14, "prior_margin": 0.3,
+                           "beta_p": 0.2, "beta_n": -0.2}
+    assert tuned.episode_offset == 3
+    # a CAQ run starting a DAQ learner keeps the parameters DAQ has
+    assert train("--algo", "daq").hyper == {"alpha": 0.1, "prior_action": 14, "prior_margin": 0.3}

@@ -101,13 +101,15 @@ def build_config(args):
                        ("init", args.init), ("episode_offset", args.explore_from)):
         if value is not None:
             data[key] = value
-    data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}
     for key in ("algo", "terrain", "episodes"):
         if key not in data:
             raise UserError(f"--{key} is required (or give it in --config)")
-    if data.get("init") and args.explore_from is None and not args.resume:
-        from bipedq.robot_train import init_episodes
-        data["episode_offset"] = init_episodes(data["init"])
+    if data.get("init") and not args.resume:   # fine-tuning: the init run's learner, then ours
+        from bipedq.robot_train import init_episodes, init_hyper
+        data["hyper"] = {**init_hyper(data["init"], data["algo"]), **data.get("hyper", {})}
+        if args.explore_from is None:
+            data["episode_offset"] = init_episodes(data["init"])
+    data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}
     return RunConfig(**data)
 
 
