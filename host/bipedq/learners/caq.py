@@ -29,11 +29,11 @@ class CAQConfig(DAQConfig):
     """Bias-mean rate when dQ >= 0, the sampled bias did better than expected (Eq. 7, Table 1)."""
     beta_n: float = 0.4
     """Bias-mean rate when dQ < 0 (Eq. 7, Table 1). The paper asks beta_p > beta_n > 0, so Eq. 6
-    moves Bm toward every sampled B; only beta_p - beta_n of the step follows dQ's sign, the
-    rest is the sampled noise. A negative beta_n moves Bm away from a B that did worse: with
-    beta_n = -beta_p, Eq. 6 becomes Bm += beta_p dQ (B - Bm), a step along the sampled gradient
-    of Q (Gullapalli's SRV unit, REINFORCE with Q as the baseline). docs/learning_on_robot.md
-    measures both on the robot."""
+    moves Bm toward every sampled B: beta_m |dQ| = (beta_p + beta_n)/2 |dQ| + (beta_p - beta_n)/2 dQ,
+    and only the second part follows dQ's sign; the first adds the sampled noise to Bm. A
+    negative beta_n moves Bm away from a B that did worse: with beta_n = -beta_p, Eq. 6 becomes
+    Bm += beta_p dQ (B - Bm), a step along the sampled gradient of Q (Gullapalli's SRV unit,
+    REINFORCE with Q as the baseline). docs/learning_on_robot.md measures both on the robot."""
     beta_v: float = 0.1
     """Rate of the variance update, Eq. 8 (no value in the paper). 0.1 averages |dQ| over the
     last ~10 visits of an action, so one surprising step does not reopen exploration."""
@@ -51,7 +51,7 @@ class CAQConfig(DAQConfig):
     Eq. 6 moves at most onto B: the bias adjusts a paradigm action (Fig. 9) without turning it
     into another one; it is also well inside the table's i16."""
     max_mean_step: float = 1.0
-    """Cap on beta_m*|dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move
+    """Cap on |beta_m dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move
     Bm six times past the sampled B; capping the factor at 1 makes Eq. 6 move Bm at most onto B."""
 
 
@@ -95,12 +95,10 @@ class CAQ:
         next_max = greedy_value(self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])], c)
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
-        step = min(beta_m * abs(dq), c.max_mean_step)
+        step = max(-c.max_mean_step, min(beta_m * abs(dq), c.max_mean_step))
         bm = self.bias_mean_cdeg[p, a]
-        if step >= 0:
-            bm += step * (decision.bias_cdeg - bm)                                     # Eq. 6
-        else:            # beta_n < 0: away from a B that did worse, at most as far as B is
-            bm += max(step, -c.max_mean_step) * (decision.bias_cdeg - bm)
+        bm += step * (decision.bias_cdeg - bm)                                         # Eq. 6
+        if step < 0:     # beta_n < 0 moved Bm away from B, which may cross the bias limit
             np.clip(bm, -c.bm_limit_cdeg, c.bm_limit_cdeg, out=bm)
         bv = self._bv[p][a]
         bv += c.beta_v * (abs(dq) - bv)                 # Eq. 8: Bv <- Bv + beta_v (|dQ| - Bv)
