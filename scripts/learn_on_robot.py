@@ -83,12 +83,12 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
     from bipedq.evaluate import evaluate_table
     from bipedq.hil import HilRig, wait_active
     from bipedq.learners import trainer
-    from bipedq.robot_train import rig_reset, train_on_robot
+    from bipedq.robot_train import init_settings, rig_reset, train_on_robot
     from bipedq.tablefile import read_table_file
-    meta, _ = trainer.read_checkpoint(init / "checkpoint.npz")
+    hyper, init_episodes = init_settings(init, algo)
     cfg = trainer.RunConfig(algo=algo, terrain="flat", episodes=episodes, seed=0, max_steps=MAX_STEPS,
-                            hyper={**meta["config"]["hyper"], **(hyper_overrides or {})}, init=str(init),
-                            episode_offset=int(meta["episodes_done"]))
+                            hyper={**hyper, **(hyper_overrides or {})}, init=str(init),
+                            episode_offset=init_episodes)
     before = evaluate_table(read_table_file(init / "table.bin"), "flat", seed=0, max_steps=MAX_STEPS,
                             robot=robot, sim=sim)
     t0 = time.monotonic()

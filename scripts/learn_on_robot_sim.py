@@ -27,17 +27,18 @@ def main() -> int:
     args = ap.parse_args()
     from bipedq.evaluate import evaluate_table
     from bipedq.learners import common, trainer
+    from bipedq.robot_train import init_settings
     from bipedq.tablefile import read_table_file
     robots = common.load_robot_family("bioloid").held_out(args.robots, 0)
     overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
     results = []
     for algo in args.algos:
         init = lor.prepare_init(Path(args.init_runs.format(algo=algo)), args.out / f"init_{algo}")
-        meta, _ = trainer.read_checkpoint(init / "checkpoint.npz")
+        hyper, episodes = init_settings(init, algo)
         for i, robot in enumerate(robots):
             cfg = trainer.RunConfig(algo=algo, terrain="flat", episodes=args.episodes, seed=0,
-                                    max_steps=lor.MAX_STEPS, hyper={**meta["config"]["hyper"], **overrides},
-                                    init=str(init), episode_offset=int(meta["episodes_done"]))
+                                    max_steps=lor.MAX_STEPS, hyper={**hyper, **overrides},
+                                    init=str(init), episode_offset=episodes)
             out = args.out / f"{algo}_{i}"
             trainer.train(cfg, out, progress=False, generation=2, greedy_evals=False,
                           env_factory=lambda terrain, lam, r=robot: _one_robot_env(terrain, lam, r))

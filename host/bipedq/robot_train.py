@@ -10,7 +10,6 @@ terrain unchanged), on a real robot by a person (a prompt, Enter on stdin) or a 
 """
 from __future__ import annotations
 
-import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -82,23 +81,18 @@ def train_on_robot(cfg: trainer.RunConfig, out: str | Path, link, reset_robot: C
             env.end_walk()
 
 
-def init_episodes(init_dir: str | Path) -> int:
-    """Episodes the run in init_dir trained (from its checkpoint; 0 for a table alone): where a
-    fine-tuning run's exploration continues from."""
+def init_settings(init_dir: str | Path, algo: str) -> tuple[dict, int]:
+    """What a fine-tuning run of `algo` takes from the run in init_dir (its checkpoint; ({}, 0)
+    for a table alone): the run's learner parameters that algo's learner has, so fine-tuning goes
+    on with its alpha, prior and margin, not Table 1's (--config and --set override them); and
+    the episodes it trained, where exploration continues from."""
     ckpt = Path(init_dir) / "checkpoint.npz"
-    return int(trainer.read_checkpoint(ckpt)[0].get("episodes_done", 0)) if ckpt.exists() else 0
-
-
-def init_hyper(init_dir: str | Path, algo: str) -> dict:
-    """The learner parameters of the run in init_dir (its checkpoint's; {} for a table alone),
-    those that algo's learner has: fine-tuning goes on with the run's alpha, prior and margin,
-    not Table 1's, unless --config or --set says otherwise."""
-    ckpt = Path(init_dir) / "checkpoint.npz"
-    if not ckpt.exists() or algo not in trainer.HYPER_CLASSES:   # RunConfig names a bad algo
-        return {}
-    hyper = trainer.read_checkpoint(ckpt)[0]["config"].get("hyper", {})
-    known = {f.name for f in dataclasses.fields(trainer.HYPER_CLASSES[algo])}
-    return {k: v for k, v in hyper.items() if k in known}
+    if not ckpt.exists():
+        return {}, 0
+    meta = trainer.read_checkpoint(ckpt)[0]
+    known = trainer.hyper_fields(algo) if algo in trainer.HYPER_CLASSES else set()  # RunConfig names a bad algo
+    hyper = {k: v for k, v in meta["config"].get("hyper", {}).items() if k in known}
+    return hyper, int(meta.get("episodes_done", 0))
 
 
 def upload_init_table(link, init_dir: str | Path, progress=None) -> int | None:

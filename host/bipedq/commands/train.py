@@ -105,10 +105,11 @@ def build_config(args):
         if key not in data:
             raise UserError(f"--{key} is required (or give it in --config)")
     if data.get("init") and not args.resume:   # fine-tuning: the init run's learner, then ours
-        from bipedq.robot_train import init_episodes, init_hyper
-        data["hyper"] = {**init_hyper(data["init"], data["algo"]), **data.get("hyper", {})}
+        from bipedq.robot_train import init_settings
+        hyper, episodes = init_settings(data["init"], data["algo"])
+        data["hyper"] = {**hyper, **data.get("hyper", {})}
         if args.explore_from is None:
-            data["episode_offset"] = init_episodes(data["init"])
+            data["episode_offset"] = episodes
     data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}
     return RunConfig(**data)
 

@@ -47,6 +47,11 @@ ALGO_TERRAINS = {"daq": ("flat", "uphill", "downhill"), "caq": ("flat", "uphill"
 HYPER_CLASSES = {"daq": DAQConfig, "caq": CAQConfig, "ktl": KTLConfig}
 
 
+def hyper_fields(algo: str) -> set[str]:
+    """The names of the learner parameters `algo` takes (RunConfig.hyper's keys)."""
+    return {f.name for f in dataclasses.fields(HYPER_CLASSES[algo])}
+
+
 @dataclass
 class RunConfig:
     """Everything a run's result depends on (written into its checkpoint)."""
@@ -91,7 +96,7 @@ class RunConfig:
             raise UserError("--algo ktl needs --experience DIR (one per CAQ experience)")
         if self.algo != "ktl" and self.experiences:
             raise UserError("--experience is only for --algo ktl")
-        fields = {f.name for f in dataclasses.fields(HYPER_CLASSES[self.algo])}
+        fields = hyper_fields(self.algo)
         unknown = sorted(set(self.hyper) - fields)
         if unknown:
             raise UserError(f"unknown {self.algo} parameter(s) {', '.join(unknown)}: "
