@@ -8,6 +8,7 @@
  * bodies [angle x y]. */
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 
 #include "_sensors.h"
 
@@ -89,7 +90,8 @@ void sim2d_registers(sim2d_model *m)
         const double corner[4] = {toe * (1.0 - px), toe * px, heel * (1.0 - px), heel * px};
         for (int k = 0; k < 4; k++) {
             const int i = 4 * side + k;
-            const double f = (corner[k] + m->noise_mN[i]) * m->gain[i] + m->offset_mN[i];
+            const double noise = m->noise_scale_mN[i] * m->noise_z[i];   /* as numpy's normal() */
+            const double f = (corner[k] + noise) * m->gain[i] + m->offset_mN[i];
             int64_t v;
             if (f <= 0) v = 0;
             else if (m->quantum_mN <= 1) v = f >= m->saturated_mN ? m->saturated_mN : (int64_t)(f + 0.5);
@@ -107,7 +109,7 @@ void sim2d_registers(sim2d_model *m)
 }
 
 /* One control period: couple the lateral legs to the sagittal ones, step both planes,
- * read them, compute the registers. noise_mN must hold this period's draws. */
+ * read them, compute the registers. noise_z must hold this period's draws. */
 void sim2d_period(sim2d_model *m)
 {
     for (int side = 0; side < 2; side++) {
@@ -125,4 +127,32 @@ void sim2d_period(sim2d_model *m)
     read_plane(m, &m->sag);
     read_plane(m, &m->lat);
     sim2d_registers(m);
+}
+
+/* The registers show a fall: sim2d.model.fallen_by_registers, the same comparisons. */
+static int fallen(const sim2d_model *m)
+{
+    const int32_t *f = m->forces_mN;
+    const int64_t right = (int64_t)f[0] + f[1] + f[2] + f[3];
+    const int64_t left = (int64_t)f[4] + f[5] + f[6] + f[7];
+    const int foot = left > right ? 1 : 0;
+    if ((foot ? left : right) < m->min_support_load_mN) return 1;
+    return abs(m->pitch[foot]) > m->fall_tilt_cdeg || abs(m->roll[foot]) > m->fall_tilt_cdeg;
+}
+
+/* Up to `cycles` control periods on the same goals, period k's noise from row k of the
+ * buffer noise_z points to (8 doubles a row); stops after the first period whose registers
+ * show a fall. Returns the periods run; noise_z points to row 0 again. */
+int32_t sim2d_walk(sim2d_model *m, int32_t cycles)
+{
+    double *const rows = m->noise_z;
+    int32_t k = 0;
+    while (k < cycles) {
+        m->noise_z = rows + 8 * (int64_t)k;
+        sim2d_period(m);
+        k++;
+        if (fallen(m)) break;
+    }
+    m->noise_z = rows;
+    return k;
 }

@@ -28,12 +28,15 @@ typedef struct {
     double thigh_m;
     int32_t substeps;
     double dt;
-    double noise_mN[8];
+    double noise_scale_mN[8];   /* per force sensor: noise = scale * z, z ~ N(0, 1) */
+    double *noise_z;            /* the period's 8 draws of z (a row of the model's numpy buffer) */
     double gain[8], offset_mN[8];  /* per force sensor: reading = gain * (force + noise) + offset */
     int32_t quantum_mN, saturated_mN;
     double pitch_offset_rad, cdeg_per_rad;
+    int32_t min_support_load_mN, fall_tilt_cdeg;   /* the fall rule of sim2d.model.fallen_by_registers */
     int32_t forces_mN[8], pitch[2], roll[2];
 } sim2d_model;
 
 void sim2d_registers(sim2d_model *m);
 void sim2d_period(sim2d_model *m);
+int32_t sim2d_walk(sim2d_model *m, int32_t cycles);

@@ -13,7 +13,7 @@ from bipedq_core import task
 
 from . import terrain as T
 from .gait import GaitTable
-from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle
+from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle, fallen_by_registers, walk_cycles
 from .robot import NOMINAL, RobotParams
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
@@ -21,16 +21,7 @@ _CENTRE = P.STATE_GRID_ROWS // 2, P.STATE_GRID_COLS // 2
 BIAS_LIMIT_CDEG = 3000.0
 
 
-def fallen_by_perceive(forces_mN, pitch_cdeg, roll_cdeg) -> bool:
-    """Exactly bipedq_core.chain.perceive(...).fallen, cheaper: the env asks it after every cycle
-    and builds the full Perception only at the end of the phase. Eq. 2 keeps the ZMP of a
-    loaded foot on its sole, so a fall is an unloaded support foot or a tilted one."""
-    right = forces_mN[0] + forces_mN[1] + forces_mN[2] + forces_mN[3]
-    left = forces_mN[4] + forces_mN[5] + forces_mN[6] + forces_mN[7]
-    foot, load = (1, left) if left > right else (0, right)
-    if load < P.STATE_MIN_SUPPORT_LOAD_MN:
-        return True
-    return abs(pitch_cdeg[foot]) > P.STATE_FALL_TILT_CDEG or abs(roll_cdeg[foot]) > P.STATE_FALL_TILT_CDEG
+fallen_by_perceive = fallen_by_registers   # the name scripts and tests import from here
 
 
 def in_stable_region(state: int) -> bool:
@@ -203,13 +194,10 @@ class BioloidEnv(gym.Env):
         frames, phase_cycles, start = self.gait.cycle(self._steps)
         self.clock.phase_cycles = phase_cycles
         goals = self._goals(phase, a, bias, frames, start)
-        registers = None
         self._steps += 1
-        for _ in range(phase_cycles[phase - 1]):
-            registers = control_cycle(self.model, goals)
+        registers, ran = walk_cycles(self.model, goals, phase_cycles[phase - 1])  # stops at a fall
+        for _ in range(ran):
             self.clock.tick()
-            if fallen_by_perceive(*registers):
-                break
         self._perceive(registers)
         reward = reward_eq9(self.perception, phase, self.reward_lambda)
         self._crossed = (self.terrain == "seesaw" and not self._fallen

@@ -18,9 +18,11 @@ class CHotPath:
     """One model's control period in C. `planes` are (sagittal, lateral), each a
     (BatchedSpace, foot rows in its body floats, foot body ids, sole half-length m);
     `ankle_pivots` the lateral legs' PivotAnchors, `lateral_length_m` their current lengths,
-    `leg_rows` the sagittal (thigh, foot, torso) rows per side; `robot` a RobotParams."""
+    `leg_rows` the sagittal (thigh, foot, torso) rows per side; `robot` a RobotParams;
+    `noise_z` the model's buffer of standard normal draws, float64 (rows, 8): row k is
+    period k's of a walk(), row 0 a single period's; read in place."""
 
-    def __init__(self, planes, ankle_pivots, lateral_length_m, leg_rows, robot,
+    def __init__(self, planes, ankle_pivots, lateral_length_m, leg_rows, robot, noise_z,
                  pitch_offset_rad: float, substeps: int, dt_s: float, cdeg_per_rad: float):
         self.ffi, self.lib = _ACCEL
         ffi = self.ffi
@@ -53,6 +55,9 @@ class CHotPath:
         m.substeps = substeps
         m.dt = dt_s
         sensors = robot.sensors
+        m.noise_scale_mN = [s.noise_mN for s in sensors]
+        m.min_support_load_mN = P.STATE_MIN_SUPPORT_LOAD_MN
+        m.fall_tilt_cdeg = P.STATE_FALL_TILT_CDEG
         m.gain = [s.gain for s in sensors]
         m.offset_mN = [s.offset_mN for s in sensors]
         m.quantum_mN = robot.force_quantum_mN
@@ -62,12 +67,26 @@ class CHotPath:
         self.m = m
         # the spaces, buffers and joints the struct points into live as long as it
         self.keep = ([pl[0] for pl in planes], list(ankle_pivots))
+        self.read_noise_from(noise_z)
 
-    def period(self, noise: list[float] | None):
-        """One control period; (forces8_mN, pitch2_cdeg, roll2_cdeg) at its end."""
-        m = self.m
-        if noise is not None:
-            m.noise_mN = noise
-        self.lib.sim2d_period(m)
-        unpack = self.ffi.unpack
+    def read_noise_from(self, noise_z) -> None:
+        """Point the struct at a (new) noise buffer, C-contiguous float64 (rows, 8)."""
+        assert noise_z.dtype == "float64" and noise_z.flags.c_contiguous and noise_z.shape[-1] == 8
+        self.m.noise_z = self.ffi.cast("double *", noise_z.ctypes.data)
+        self.noise_z = noise_z
+
+    def period(self):
+        """One control period, its noise scale * noise_z; (forces8_mN, pitch2_cdeg, roll2_cdeg)
+        at its end."""
+        self.lib.sim2d_period(self.m)
+        return self.registers()
+
+    def walk(self, cycles: int) -> int:
+        """Up to `cycles` periods (period k's noise from row k), stopping after a fall: the
+        periods run."""
+        return self.lib.sim2d_walk(self.m, cycles)
+
+    def registers(self):
+        """(forces8_mN, pitch2_cdeg, roll2_cdeg) as of the last period."""
+        m, unpack = self.m, self.ffi.unpack
         return unpack(m.forces_mN, 8), unpack(m.pitch, 2), unpack(m.roll, 2)

@@ -145,6 +145,8 @@ class Plane:
         self.space.damping = robot.velocity_kept_per_s
         self.bodies: dict[str, pymunk.Body] = {}
         self.servos: dict[int, tuple[B.ServoJoint, pymunk.GearJoint]] = {}
+        self._goal_setters: dict[int, PB.ServoGoal] = {}
+        self._goal_rad: dict[tuple[int, int], float] = {}   # (servo, count) -> joint angle, memoised
         self.feet: tuple[pymunk.Body, pymunk.Body] | None = None
         self.bones: list = []  # (body, local start, local end, width m): for drawing only
         self.sole_half_m = 0.0
@@ -237,15 +239,14 @@ class Plane:
         if spec.damping_nm_s_rad > 0:  # a spring of zero stiffness: torque = -c * relative speed
             self.space.add(pymunk.DampedRotarySpring(parent, child, 0.0, 0.0, spec.damping_nm_s_rad))
         self.servos[joint.index] = (joint, j)
+        self._goal_setters[joint.index] = PB.ServoGoal(j, play)
 
     def set_servo_goal(self, index: int, count: int) -> None:
-        joint, j = self.servos[index]
-        q = joint_angle_rad(self.robot, joint, count)
-        if isinstance(j, pymunk.GearJoint):
-            j.phase = q
-        else:
-            play = backlash_rad(self.robot, joint) / 2
-            j.min, j.max = q - play, q + play
+        key = (index, count)
+        q = self._goal_rad.get(key)
+        if q is None:
+            q = self._goal_rad[key] = joint_angle_rad(self.robot, self.servos[index][0], count)
+        self._goal_setters[index].set(q)
 
     def read_state(self) -> None:
         """Fetch every body's angle and position in one batch call (after a step)."""
@@ -340,7 +341,11 @@ class BipedModel:
             slope += math.radians(robot.floor.tilt_deg)
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         noise = [s.noise_mN for s in robot.sensors]
-        self._noise_mN = None if not any(noise) else (noise[0] if len(set(noise)) == 1 else np.array(noise))
+        # each period's noise is scale * N(0, 1), z drawn into _noise_z (row k: period k of a
+        # walk_cycles): the same numbers as rng.normal(0, scale, 8) each period, bit for bit
+        # (numpy computes loc + scale * z, one draw after another), and 20x cheaper
+        self._noise_scale_mN = np.array(noise, dtype=np.float64) if any(noise) else None
+        self._noise_z = np.zeros((16, 8))
         g = B.GRAVITY_M_S2
         self.sag = Plane("sagittal", (-g * math.sin(slope), -g * math.cos(slope)), robot, physics)
         self.lat = Plane("lateral", (0.0, -g * math.cos(slope)), robot, physics)
@@ -471,9 +476,9 @@ class BipedModel:
         """18 goal positions (AX-12 counts), servo ID order. Only changed goals touch pymunk."""
         if len(goals) != P.ROBOT_SERVO_COUNT:
             raise ValueError(f"expected {P.ROBOT_SERVO_COUNT} goal positions, got {len(goals)}")
-        old = self.goals
+        old, goals = self.goals, list(goals)
         if old == goals:
-            return  # the env holds one goal set for a whole phase
+            return  # the virtual robot sends one goal set a cycle, the same for a whole phase
         for i, g in enumerate(goals):
             if g != old[i]:
                 if not 0 <= g <= 1023:
@@ -481,25 +486,61 @@ class BipedModel:
                 for plane in (self.sag, self.lat):
                     if i in plane.servos:
                         plane.set_servo_goal(i, g)
-        self.goals = list(goals)
+        self.goals = goals
 
     def step_control_period(self) -> None:
         """Advance both planes one control period (physics.substeps steps) and read the foot
         boards' registers at its end."""
-        noise = None if self._noise_mN is None else self.rng.normal(0.0, self._noise_mN, 8).tolist()
+        noisy = self._noise_scale_mN is not None
+        if noisy:
+            self.rng.standard_normal(out=self._noise_z[0])
         if self._c is not None:
-            self._registers = self._c.period(noise)
+            self._registers = self._c.period()
             self.sag._state = self.lat._state = None  # the C path refilled the buffers
         else:
             self._period_python()
-            self._registers = self._registers_python(noise)
+            self._registers = self._registers_python(
+                (self._noise_scale_mN * self._noise_z[0]).tolist() if noisy else None)
+        self._move_unmodelled(1)
+        self.cycles += 1
+
+    def walk_cycles(self, goals: list[int] | tuple[int, ...], cycles: int) -> tuple[tuple, int]:
+        """control_cycle(self, goals) up to `cycles` times, stopping after the first cycle whose
+        registers show a fall: (registers, cycles run). The same run as those calls, bit for
+        bit, noise draws included; on the C path the whole loop is one call (an env step)."""
+        if self._c is None:
+            return walk_cycles(self, goals, cycles)
+        self.set_goals(goals)
+        noisy = self._noise_scale_mN is not None
+        if cycles > len(self._noise_z):
+            self._noise_z = np.zeros((cycles, 8))
+            self._c.read_noise_from(self._noise_z)
+        if noisy:
+            bits = self.rng.bit_generator
+            before = bits.state
+            self.rng.standard_normal(out=self._noise_z[:cycles])
+        ran = self._c.walk(cycles)
+        if noisy and ran < cycles:   # a fall: leave the generator where `ran` periods leave it
+            bits.state = before
+            self.rng.standard_normal(out=self._noise_z[:ran])
+        self._registers = self._c.registers()
+        self.sag._state = self.lat._state = None
+        self._move_unmodelled(ran)
+        self.cycles += ran
+        return self._registers, ran
+
+    def _move_unmodelled(self, periods: int) -> None:
+        """The unmodelled servos (no body in either plane) move toward their goals at the
+        AX-12's no-load speed, one step per control period."""
         step = _UNMODELLED_COUNTS_PER_PERIOD
         pres, goals = self.present_unmodelled, self.goals
         for i in B.UNMODELLED_SERVOS:
             p, g = pres[i], goals[i]
-            if p != g:
-                pres[i] = g if abs(g - p) <= step else (p + step if g > p else p - step)
-        self.cycles += 1
+            for _ in range(periods):
+                if p == g:
+                    break
+                p = g if abs(g - p) <= step else (p + step if g > p else p - step)
+            pres[i] = p
 
     def _period_python(self) -> None:
         """Couple the lateral legs to the sagittal ones, step both planes, read them."""
@@ -590,7 +631,7 @@ class BipedModel:
         planes = [(pl.batched, pl._foot_rows, pl._foot_id_pair, pl.sole_half_m)
                   for pl in (self.sag, self.lat)]
         return hotpath.CHotPath(planes, self._lateral_ankle_anchors, self._lateral_lengths,
-                                self._leg_rows, self.robot, self.terrain.pitch_offset_rad(),
+                                self._leg_rows, self.robot, self._noise_z, self.terrain.pitch_offset_rad(),
                                 self.physics.substeps, self.physics.physics_dt_s, _CDEG_PER_RAD)
 
 
@@ -600,3 +641,31 @@ def control_cycle(model: BipedModel, goals: list[int] | tuple[int, ...]):
     model.set_goals(goals)
     model.step_control_period()
     return model.foot_registers()
+
+
+def fallen_by_registers(forces_mN, pitch_cdeg, roll_cdeg) -> bool:
+    """Exactly bipedq_core.chain.perceive(...).fallen, cheaper: asked after every control cycle
+    (_sensors.c's fallen() is the same rule). Eq. 2 keeps the ZMP of a loaded foot on its
+    sole, so a fall is an unloaded support foot or a tilted one."""
+    right = forces_mN[0] + forces_mN[1] + forces_mN[2] + forces_mN[3]
+    left = forces_mN[4] + forces_mN[5] + forces_mN[6] + forces_mN[7]
+    foot, load = (1, left) if left > right else (0, right)
+    if load < P.STATE_MIN_SUPPORT_LOAD_MN:
+        return True
+    return abs(pitch_cdeg[foot]) > P.STATE_FALL_TILT_CDEG or abs(roll_cdeg[foot]) > P.STATE_FALL_TILT_CDEG
+
+
+def walk_cycles(model, goals: list[int] | tuple[int, ...], cycles: int) -> tuple[tuple, int]:
+    """One gait phase: control_cycle(model, goals) up to `cycles` times, stopping after the
+    first cycle whose registers show a fall. (registers, cycles run). A BipedModel runs it
+    through BipedModel.walk_cycles (one C call); any model with the control_cycle interface
+    (sim3d's too) through this loop."""
+    if isinstance(model, BipedModel) and model.accelerated:
+        return model.walk_cycles(goals, cycles)
+    registers, ran = None, 0
+    while ran < cycles:
+        registers = control_cycle(model, goals)
+        ran += 1
+        if fallen_by_registers(*registers):
+            break
+    return registers, ran

@@ -18,7 +18,10 @@ reason:
   built once points at them, and they are emptied and unpacked in place (Buffer.clear() and
   float_buf() cost two Python calls and a buffer object per read);
 - `PivotJoint._constraint` with `cpPivotJointSetAnchorA`: moving a pivot's anchor (the
-  lateral leg's length, each period) without the property's wrapper.
+  lateral leg's length, each period) without the property's wrapper;
+- `GearJoint._constraint` / `RotaryLimitJoint._constraint` with `cpGearJointSetPhase` /
+  `cpRotaryLimitJointSetMin` and `Max`: a servo's new goal (about 11 servos a gait phase)
+  without the properties' wrappers and pymunk's typing __setattr__.
 """
 from __future__ import annotations
 
@@ -40,6 +43,8 @@ _space_step = lib.cpSpaceStep
 _each_body = lib.cpSpaceEachBody
 _each_arbiter = lib.cpSpaceEachCachedArbiter
 _set_anchor_a = lib.cpPivotJointSetAnchorA
+_set_gear_phase = lib.cpGearJointSetPhase
+_set_limit_min, _set_limit_max = lib.cpRotaryLimitJointSetMin, lib.cpRotaryLimitJointSetMax
 _BODY_ITER = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
 _ARB_ITER = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
 
@@ -123,6 +128,24 @@ class PivotAnchor:
     @property
     def c_pointer(self) -> int:
         return address(self._ptr)
+
+
+class ServoGoal:
+    """A servo's goal angle on its joint through the bare C calls: a GearJoint's phase, or a
+    RotaryLimitJoint's band of the goal -+ half_play_rad (the gear train's free play)."""
+
+    def __init__(self, joint: pymunk.GearJoint | pymunk.RotaryLimitJoint, half_play_rad: float = 0.0):
+        self.joint = joint  # keeps the cpConstraint alive
+        self._ptr = joint._constraint
+        self.half_play_rad = half_play_rad
+        self.set = self._set_phase if isinstance(joint, pymunk.GearJoint) else self._set_band
+
+    def _set_phase(self, goal_rad: float) -> None:
+        _set_gear_phase(self._ptr, goal_rad)
+
+    def _set_band(self, goal_rad: float) -> None:
+        _set_limit_min(self._ptr, goal_rad - self.half_play_rad)
+        _set_limit_max(self._ptr, goal_rad + self.half_play_rad)
 
 
 def c_functions() -> dict[str, int]:

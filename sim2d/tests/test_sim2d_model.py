@@ -77,3 +77,43 @@ def test_slopes_tilt_the_soles_and_report_their_stage():
     down = BipedModel("downhill", slope_deg=5.0)
     assert up.foot_registers()[1][0] > 400 and down.foot_registers()[1][0] < -400
     assert (up.board_stage, BipedModel("flat").board_stage, down.board_stage) == (0, 1, 2)
+
+
+def _phases(model, action: int, one_call: bool, phases: int = 60):
+    """The open-loop gait phase by phase until a fall: per phase (registers, cycles, present
+    positions, the rng's state), walked by walk_cycles or by control_cycle one cycle at a time."""
+    from bipedq_core import chain
+    goals = [chain.goal_positions(P.GAIT_KEYFRAMES[k], chain.element_angles_cdeg(action, [0] * 7))
+             for k in range(7)]
+    out, phase = [], 1
+    for _ in range(phases):
+        cycles = P.GAIT_PHASE_CYCLES[phase - 1]
+        if one_call:
+            registers, ran = model.walk_cycles(goals[phase - 1], cycles)
+        else:
+            ran = 0
+            while ran < cycles:
+                registers = control_cycle(model, goals[phase - 1])
+                ran += 1
+                if M.fallen_by_registers(*registers):
+                    break
+        out.append((registers, ran, model.present_positions(), model.cycles,
+                    model.rng.bit_generator.state["state"]))
+        if M.fallen_by_registers(*registers):
+            break
+        phase = 2 if phase == 7 else phase + 1
+    return out
+
+
+@pytest.mark.parametrize("accelerated", [True, False] if hotpath.AVAILABLE else [False])
+def test_a_phase_walked_in_one_call_is_the_cycle_by_cycle_run_noise_and_fall_included(accelerated):
+    # NW_long on a noisy robot with a heavy torso falls 5 cycles into its 48th phase: the C
+    # loop must stop on the same cycle and leave the noise generator where per-cycle draws do
+    robot = (NOMINAL.replace("sensors.noise_mN", [20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0])
+             .replace("torso.mass_kg", NOMINAL.torso.mass_kg * 1.3))
+    runs = [_phases(BipedModel("flat", robot=robot, rng=np.random.default_rng(7), accelerated=accelerated),
+                    action=7, one_call=one_call) for one_call in (True, False)]
+    assert runs[0] == runs[1]
+    registers, ran = runs[0][-1][:2]
+    assert M.fallen_by_registers(*registers) and ran < max(P.GAIT_PHASE_CYCLES), \
+        "the walk should end in a fall before its phase's last cycle"

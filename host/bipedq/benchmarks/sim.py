@@ -5,7 +5,8 @@ disturbs them less), all three walking the same open-loop gait on flat ground:
 - raw: the same bodies' pymunk space.step calls alone (both planes), goals set per phase;
 - model: sim2d.model.control_cycle() (coupling, physics, sensors) and the fall check, as the
   virtual robot runs it, in multiples of real time (one control period = 10 ms);
-- env: BioloidEnv.step (one gait phase) per control cycle, and its ratio to raw;
+- env: BioloidEnv.step (one gait phase) per control cycle, and its ratio to raw; also on a
+  robot of the bioloid family (sensor noise drawn every period), the robots training walks;
 - sim3d: the MuJoCo robot's control_cycle and Bioloid3DEnv.step on the same gait, beside sim2d
   (issue 13's target: >= 100x real time per core).
 """
@@ -112,6 +113,7 @@ def run(args) -> int:
 
     env = BioloidEnv("flat")
     env_s = _env_s_per_cycle(env, action, cycles)
+    family_s = _env_s_per_cycle(BioloidEnv("flat", robots="bioloid"), action, cycles)
 
     bodies = len(env.model.sag.space.bodies) + len(env.model.lat.space.bodies)
     path = "C hot path" if env.model.accelerated else "pure Python"
@@ -123,6 +125,8 @@ def run(args) -> int:
           f"{period_s / model_s:5.0f}x real time")
     print(f"  env step (one phase = 10 cycles):     {env_s * 1e6:6.1f} us/cycle = "
           f"{period_s / env_s:5.0f}x real time = {env_s / raw_s:4.2f}x raw space.step")
+    print(f"  env step, a bioloid family robot:     {family_s * 1e6:6.1f} us/cycle = "
+          f"{period_s / family_s:5.0f}x real time = {family_s / raw_s:4.2f}x raw space.step")
     _sim3d(cycles, goals, action, period_s, model_s)
     walker = _bipedal_walker(400 if getattr(args, "quick", False) else 2000)
     if walker is not None:
