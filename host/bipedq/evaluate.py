@@ -53,10 +53,11 @@ def table_policy(table):
     return lambda obs: greedy_env_action(table, obs)
 
 
-def constant_policy(action: int):
-    """obs -> (0, env action): one paradigm action, zero bias, whatever the robot feels (the
-    open-loop gait every table is judged against)."""
-    env_action = {"action": int(action), "bias_cdeg": np.zeros(common.ELEMENTS)}
+def constant_policy(action: int, bias_cdeg=None):
+    """obs -> (0, env action): one paradigm action, zero bias (or `bias_cdeg`, 7 values),
+    whatever the robot feels (the open-loop gait every table is judged against)."""
+    bias = np.zeros(common.ELEMENTS) if bias_cdeg is None else np.asarray(bias_cdeg, dtype=float)
+    env_action = {"action": int(action), "bias_cdeg": bias}
     return lambda obs: (0, env_action)
 
 

@@ -19,7 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bipedq.evaluate import constant_policy, table_policy, walk
+from bipedq_core import profile as P
 from bipedq.learners import common
+from bipedq.learners.caq import CAQConfig
 
 HELD_OUT_SEED = 0
 
@@ -111,19 +113,62 @@ BEST_FAMILY_CONSTANT_ROBOTS = 30    # selection robots the family's constant gai
 
 
 @functools.lru_cache(maxsize=16)      # a family is a frozen dataclass: hashable
-def best_family_constant(terrain: str, family, max_steps: int, count: int = BEST_FAMILY_CONSTANT_ROBOTS,
-                         sim: str = "sim2d") -> int:
-    """The paradigm action that, held constant, walks best on `count` selection robots of the
-    family (robots that training judges on too, never the held-out ones). 30, not 10: on
-    bioloid's flat ground 10 robots pick E_short, 30 pick SE_short, which walks 47 of the 50
-    held-out robots to E_short's 41 (the slopes pick the same with 10, 20 or 30)."""
+def family_constant_scores(terrain: str, family, max_steps: int, count: int = BEST_FAMILY_CONSTANT_ROBOTS,
+                           sim: str = "sim2d") -> tuple[tuple[int, float], ...]:
+    """(full walks, mean distance m) of each paradigm action held constant on `count` selection
+    robots of the family (robots that training judges on too, never the held-out ones)."""
     env = common.make_env(terrain, sim=sim)
     robots = family.selection(count)
     scores = []
     for a in range(common.ACTIONS):
         w = walk_robots(constant_policy(a), "", terrain, robots, max_steps, env)
-        scores.append((w.full, float(np.mean(w.distance_m)), -a))
-    return -max(scores)[2]
+        scores.append((w.full, float(np.mean(w.distance_m))))
+    return tuple(scores)
+
+
+def best_family_constant(terrain: str, family, max_steps: int, count: int = BEST_FAMILY_CONSTANT_ROBOTS,
+                         sim: str = "sim2d") -> int:
+    """The paradigm action that, held constant, walks best on `count` selection robots of the
+    family (the lower action on a tie). 30, not 10: on bioloid's flat ground 10 robots pick
+    E_short, 30 pick SE_short, which walks 47 of the 50 held-out robots to E_short's 41 (the
+    slopes pick the same with 10, 20 or 30)."""
+    scores = family_constant_scores(terrain, family, max_steps, count, sim)
+    return max(range(len(scores)), key=lambda a: (*scores[a], -a))
+
+
+BLEND_SHARES = (0.25, 0.5, 0.75)    # how far toward another action a blend goes
+BLEND_TOWARD = 3                     # toward each of the next best actions held constant
+BLEND_ROBOTS = 200                   # selection robots a blend is judged on: on 50, the
+                                     # flat ground's pick walks 189 of 200 held-out robots,
+                                     # on 200 it walks 197 (docs/learners.md, "A bias prior")
+
+
+@functools.lru_cache(maxsize=16)
+def best_family_blend(terrain: str, family, max_steps: int, count: int = BLEND_ROBOTS,
+                      sim: str = "sim2d") -> tuple[int, tuple[int, ...]]:
+    """(action, bias_cdeg): the family's constant gait (best_family_constant), with the bias that
+    moves its element angles a share (BLEND_SHARES) of the way toward one of the BLEND_TOWARD
+    next best actions', if one such blend held constant walks better on `count` selection
+    robots (full walks, then mean distance; no bias on a tie). The bias is what a CAQ bias mean
+    holds (Eq. 4 with B = Bm): an open-loop gait between two paradigm actions, which no
+    paradigm action is (docs/learners.md, "A bias prior")."""
+    best = best_family_constant(terrain, family, max_steps, sim=sim)
+    scores = family_constant_scores(terrain, family, max_steps, count, sim)
+    others = sorted((a for a in range(len(scores)) if a != best), key=lambda a: (*scores[a], -a), reverse=True)
+    env = common.make_env(terrain, sim=sim)
+    robots = family.selection(count)
+    chosen, chosen_score = (0,) * common.ELEMENTS, scores[best]
+    for toward in others[:BLEND_TOWARD]:
+        step = np.subtract(P.ACTIONS_DELTA_CDEG[toward], P.ACTIONS_DELTA_CDEG[best])
+        for share in BLEND_SHARES:
+            bias = tuple(int(round(v)) for v in share * step)
+            if max(abs(b) for b in bias) > CAQConfig.bm_limit_cdeg:
+                continue            # more than a CAQ bias may hold
+            w = walk_robots(constant_policy(best, bias), "", terrain, robots, max_steps, env)
+            score = (w.full, float(np.mean(w.distance_m)))
+            if score > chosen_score:
+                chosen, chosen_score = bias, score
+    return best, chosen
 
 
 # How a learner trains over a family (docs/learners.md, "Learning over a robot family"): alpha

@@ -109,6 +109,21 @@ def test_a_negative_beta_n_moves_the_bias_mean_away_from_a_worse_bias_and_keeps_
     assert caq.bias_mean_cdeg[0, 3] == pytest.approx(np.full(7, -caq.config.bm_limit_cdeg))
 
 
+def test_a_prior_bias_is_the_prior_actions_greedy_bias_in_every_phase_and_bad_ones_are_refused():
+    bias = [-70.0, -30.0, -30.0, -88.0, -88.0, 106.0, -106.0]
+    caq = CAQ(CAQConfig(prior_action=14, prior_q=-2.6, prior_margin=0.3, prior_bias_cdeg=bias))
+    for phase in range(1, 8):
+        d = caq.act(obs(phase, 40), 0, common.episode_rng(0, 0), greedy_only=True)
+        assert d.choice == 14 and d.bias_cdeg.tolist() == bias
+    assert not caq.bias_mean_cdeg[:, :14].any() and not caq.bias_mean_cdeg[:, 15].any()
+    for wrong, says in (([1.0] * 6, "7 numbers"), ([float("nan")] * 7, "7 numbers"),
+                        ([400.0] + [0.0] * 6, "bm_limit_cdeg")):
+        with pytest.raises(UserError, match=says):
+            CAQ(CAQConfig(prior_action=14, prior_bias_cdeg=wrong))
+    with pytest.raises(UserError, match="needs prior_action"):
+        CAQ(CAQConfig(prior_bias_cdeg=bias))
+
+
 def test_caq_samples_bias_around_the_mean_with_the_variance_spread():
     caq = CAQ()
     caq.bias_mean_cdeg[0, :, :] = 50.0

@@ -35,7 +35,7 @@ def register(sub) -> None:
     p.add_argument("--sim", choices=["sim2d", "sim3d"], help="the simulator to train on: sim2d "
                    "(default) or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a learner parameter, e.g. --set decay_T=50")
+                   help="override a learner parameter, e.g. --set decay_T=50 (a vector as a comma list)")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in DIR from its checkpoint")
     p.add_argument("--generation", type=int, metavar="N", help="table.bin's generation "
@@ -70,10 +70,11 @@ def _parse_sets(items: list[str]) -> dict:
         name, sep, value = item.partition("=")
         if not sep:
             raise UserError(f"--set {item!r}: expected NAME=VALUE")
-        try:
-            out[name.strip()] = float(value)
+        try:   # a comma list for a vector parameter: --set prior_bias_cdeg=-70,-30,...
+            numbers = [float(v) for v in value.split(",")]
         except ValueError:
-            raise UserError(f"--set {item!r}: {value!r} is not a number") from None
+            raise UserError(f"--set {item!r}: {value!r} is not a number or a comma list of numbers") from None
+        out[name.strip()] = numbers if "," in value else numbers[0]
     return out
 
 

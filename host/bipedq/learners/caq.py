@@ -50,9 +50,31 @@ class CAQConfig(DAQConfig):
     """The sampled B is clipped to +-this per element (3 deg, 10 AX-12 counts), and so Bm, which
     Eq. 6 moves at most onto B: the bias adjusts a paradigm action (Fig. 9) without turning it
     into another one; it is also well inside the table's i16."""
+    prior_bias_cdeg: tuple[float, ...] | None = None
+    """With prior_action: the bias mean Bm the prior action starts from in every phase (7
+    values, cdeg, within +-bm_limit_cdeg), so the walk starts from that action plus this bias,
+    an open-loop gait between paradigm actions (bipedq.robustness.best_family_blend finds one
+    on a family's selection robots). None: Bm starts at 0, as in the paper."""
     max_mean_step: float = 1.0
     """Cap on |beta_m dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move
     Bm six times past the sampled B; capping the factor at 1 makes Eq. 6 move Bm at most onto B."""
+
+
+def checked_prior_bias(config: CAQConfig) -> np.ndarray:
+    """config.prior_bias_cdeg as 7 floats; UserError naming what is wrong with it."""
+    try:
+        bias = np.asarray(config.prior_bias_cdeg, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        bias = np.array([])
+    if bias.shape != (ELEMENTS,) or not np.all(np.isfinite(bias)):
+        raise UserError(f"prior_bias_cdeg must be {ELEMENTS} numbers (cdeg, one per control "
+                        f"element), not {config.prior_bias_cdeg!r}")
+    if config.prior_action < 0:
+        raise UserError("prior_bias_cdeg needs prior_action: it is the prior action's bias mean")
+    if np.any(np.abs(bias) > config.bm_limit_cdeg):
+        raise UserError(f"prior_bias_cdeg {bias.tolist()} is outside +-bm_limit_cdeg "
+                        f"({config.bm_limit_cdeg:g}), which Eq. 4's samples are clipped to")
+    return bias
 
 
 class CAQ:
@@ -62,6 +84,8 @@ class CAQ:
         self.config = config or CAQConfig()
         self.q = initial_q(self.config)
         self.bias_mean_cdeg = np.zeros((PHASES, ACTIONS, ELEMENTS))
+        if self.config.prior_bias_cdeg is not None:
+            self.bias_mean_cdeg[:, self.config.prior_action] = checked_prior_bias(self.config)
         # Eq. 8 moves every element of Bv[p][a] by the same |dQ|, so the 7 stay equal: Bv is held
         # as one float per (phase, action), with the spread of B (cdeg) beside it.
         self._bv = [[self.config.bv_init_deg2] * ACTIONS for _ in range(PHASES)]
