@@ -201,6 +201,7 @@ class Robustness:
     baseline: Walks
     family_action: int | None = None
     family_baseline: Walks | None = None
+    start_baseline: Walks | None = None      # the run's own open-loop start: prior action + prior bias
 
     def lines(self) -> list[str]:
         out = [f"{self.table.count} held-out robots of family {self.family!r} (seed {self.seed}), "
@@ -209,6 +210,8 @@ class Robustness:
                "  " + self.baseline.line() + "  <- best constant gait of the nominal robot"]
         if self.family_baseline is not None:
             out.append("  " + self.family_baseline.line() + "  <- best constant gait on the family's selection robots")
+        if self.start_baseline is not None:
+            out.append("  " + self.start_baseline.line() + "  <- the gait the run started from (its prior bias)")
         return out
 
     def beats(self, baseline: "Walks | None" = None) -> bool:
@@ -224,9 +227,11 @@ def beats(table_full: int, baseline_full: int, table_mean_m: float, baseline_mea
 
 
 def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
-             max_steps: int | None = None, progress=None, sim: str = "sim2d") -> Robustness:
+             max_steps: int | None = None, progress=None, sim: str = "sim2d",
+             start_gait: tuple[int, tuple] | None = None) -> Robustness:
     """The table and the constant-gait baseline on `count` held-out robots of `family`, in
-    `sim` (the baselines are that simulator's own best constant gaits)."""
+    `sim` (the baselines are that simulator's own best constant gaits); start_gait (action,
+    bias_cdeg): also that open-loop gait, the one a run with a prior bias started from."""
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain, sim=sim)
@@ -238,13 +243,18 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     table_walks = Walks("table", max_steps)
     base_walks = Walks(f"constant action {action}", max_steps)
     family_walks = Walks(f"constant action {family_action}", max_steps)
-    policies = ((table_policy(table), table_walks), (constant_policy(action), base_walks),
-                (constant_policy(family_action), family_walks))
+    policies = [(table_policy(table), table_walks), (constant_policy(action), base_walks),
+                (constant_policy(family_action), family_walks)]
+    start_walks = None
+    if start_gait is not None:
+        a, bias = start_gait
+        start_walks = Walks(f"action {a} + bias", max_steps)
+        policies.append((constant_policy(a, bias), start_walks))
     for robot in robots:        # one robot at a time, every policy: a progress bar means robots
         for policy, out in policies:
             out.add(walk(policy, env, terrain, 0, max_steps, robot=robot))
     return Robustness(terrain, family.name, seed, action, table_walks, base_walks,
-                      family_action, family_walks)
+                      family_action, family_walks, start_walks)
 
 
 @dataclass

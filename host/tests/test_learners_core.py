@@ -111,7 +111,7 @@ def test_a_negative_beta_n_moves_the_bias_mean_away_from_a_worse_bias_and_keeps_
 
 def test_a_prior_bias_is_the_prior_actions_greedy_bias_in_every_phase_and_bad_ones_are_refused():
     bias = [-70.0, -30.0, -30.0, -88.0, -88.0, 106.0, -106.0]
-    caq = CAQ(CAQConfig(prior_action=14, prior_q=-2.6, prior_margin=0.3, prior_bias_cdeg=bias))
+    caq = CAQ(CAQConfig(prior_action=14.0, prior_q=-2.6, prior_margin=0.3, prior_bias_cdeg=bias))  # --set gives floats
     for phase in range(1, 8):
         d = caq.act(obs(phase, 40), 0, common.episode_rng(0, 0), greedy_only=True)
         assert d.choice == 14 and d.bias_cdeg.tolist() == bias
@@ -272,6 +272,12 @@ def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):
     assert "no-such-family" in _cli_error(
         capsys, ["train", "--algo", "daq", "--terrain", "flat", "--episodes", "5", "--robots",
                  "no-such-family", "--out", str(tmp_path / "z")])
+    assert "prior_bias_cdeg must be 7 numbers" in _cli_error(
+        capsys, ["train", "--algo", "caq", "--terrain", "flat", "--episodes", "5", "--set", "prior_action=14",
+                 "--set", "prior_bias_cdeg=10,-10", "--out", str(tmp_path / "pb")])
+    assert "'1,x' is not a number or a comma list" in _cli_error(
+        capsys, ["train", "--algo", "caq", "--terrain", "flat", "--episodes", "5",
+                 "--set", "prior_bias_cdeg=1,x", "--out", str(tmp_path / "pb2")])
     family = tmp_path / "fam.toml"
     family.write_text('name = "f"\n[vary]\n"foot.mass_kg" = { scale = [1.2, 1.1], why = "x" }\n')
     assert f"{family}: vary.'foot.mass_kg': min 1.2 > max 1.1" in _cli_error(

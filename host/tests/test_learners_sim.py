@@ -212,3 +212,40 @@ def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp
     assert meta["best"]["episode"] == int(chosen[0]["episode"])         # table.bin's policy
     family = common.load_robot_family("bioloid")
     assert not set(map(repr, family.confirmation(3))) & set(map(repr, family.selection(3) + family.held_out(3)))
+
+
+def test_a_blend_is_the_family_gait_moved_toward_another_action_only_where_it_walks_better():
+    from bipedq import robustness as R
+    from bipedq.evaluate import constant_policy
+    from bipedq_core import profile as P
+    family = common.load_robot_family("bioloid")
+    count, steps = 4, 40
+    action, bias = R.best_family_blend("flat", family, steps, count=count)
+    assert action == R.best_family_constant("flat", family, steps)
+    robots = family.selection(count)
+
+    def score(b):
+        w = R.walk_robots(constant_policy(action, b), "", "flat", robots, steps)
+        return w.full, float(np.mean(w.distance_m))
+    lines = [np.subtract(P.ACTIONS_DELTA_CDEG[t], P.ACTIONS_DELTA_CDEG[action]) for t in range(16) if t != action]
+    if any(bias):
+        assert any(np.array_equal(np.round(s * d), bias) for d in lines for s in R.BLEND_SHARES)
+        assert max(map(abs, bias)) <= 300 and score(bias) > score((0,) * 7)
+    else:
+        assert bias == (0,) * 7
+
+
+def test_evaluate_walks_a_prior_bias_runs_starting_gait_beside_the_table(tmp_path, capsys):
+    bias = [-70, -30, -30, -88, -88, 106, -106]
+    cfg = RunConfig("caq", "flat", 3, 0, max_steps=20, robots="bioloid", selection_robots=2, finalists=1,
+                    hyper={"decay_T": 5.0, "prior_action": 14, "prior_margin": 0.3, "prior_bias_cdeg": bias})
+    train(cfg, tmp_path, progress=False, generation=1)
+    from bipedq.cli import main
+    assert main(["evaluate", str(tmp_path), "--robots", "bioloid", "--count", "2", "--max-steps", "20"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if "action 14 + bias" in x)
+    from bipedq import robustness as R
+    from bipedq.evaluate import constant_policy
+    robots = common.load_robot_family("bioloid").held_out(2)
+    walks = R.walk_robots(constant_policy(14, bias), "action 14 + bias", "flat", robots, 20)
+    assert line.strip().startswith(walks.line().strip()) and "the gait the run started from" in line

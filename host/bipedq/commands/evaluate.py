@@ -71,6 +71,19 @@ def run(args) -> int:
     return 0
 
 
+def _start_gait(args):
+    """(prior action, prior bias) of DIR's run if it started CAQ from a prior bias, else None."""
+    from pathlib import Path
+    ckpt = Path(args.run_dir) / "checkpoint.npz"
+    if not ckpt.exists():
+        return None
+    from bipedq.learners.trainer import read_checkpoint
+    hyper = read_checkpoint(ckpt)[0]["config"].get("hyper", {})
+    if hyper.get("prior_bias_cdeg") is None:
+        return None
+    return int(hyper["prior_action"]), tuple(hyper["prior_bias_cdeg"])
+
+
 def _run_family(args, table, terrain: str) -> int:
     import sys
     import time
@@ -83,7 +96,7 @@ def _run_family(args, table, terrain: str) -> int:
     t0 = time.perf_counter()
     bar = (lambda xs: tqdm(xs, unit="robot", desc="held-out robots")) if sys.stderr.isatty() else None
     result = robustness.held_out(table, terrain, args.robots, args.count, args.robot_seed,
-                                 args.max_steps, progress=bar, sim=args.sim)
+                                 args.max_steps, progress=bar, sim=args.sim, start_gait=_start_gait(args))
     for line in result.lines():
         print(line)
     print(f"  ({time.perf_counter() - t0:.1f} s)")
@@ -92,6 +105,8 @@ def _run_family(args, table, terrain: str) -> int:
               "not worth uploading")
     elif not result.beats(result.family_baseline):
         print("  the table beats the nominal robot's best constant gait, not the family's")
+    elif result.start_baseline is not None and not result.beats(result.start_baseline):
+        print("  the table beats the constant gaits, not the biased gait it started from")
     if args.one_at_a_time:
         action, rows = robustness.one_at_a_time(table, terrain, args.robots, args.max_steps, args.sim)
         print(f"one parameter at a time (nominal robot otherwise), phases walked: table | constant action {action}")

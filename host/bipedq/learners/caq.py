@@ -85,7 +85,7 @@ class CAQ:
         self.q = initial_q(self.config)
         self.bias_mean_cdeg = np.zeros((PHASES, ACTIONS, ELEMENTS))
         if self.config.prior_bias_cdeg is not None:
-            self.bias_mean_cdeg[:, self.config.prior_action] = checked_prior_bias(self.config)
+            self.bias_mean_cdeg[:, int(self.config.prior_action)] = checked_prior_bias(self.config)
         # Eq. 8 moves every element of Bv[p][a] by the same |dQ|, so the 7 stay equal: Bv is held
         # as one float per (phase, action), with the spread of B (cdeg) beside it.
         self._bv = [[self.config.bv_init_deg2] * ACTIONS for _ in range(PHASES)]
