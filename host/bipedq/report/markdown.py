@@ -166,7 +166,8 @@ def render(results: Results, data: RunData, figures: dict[str, str], rel_figures
         f"{schedule.slope_episodes} on each slope, {schedule.seesaw_episodes} on the seesaw; "
         f"{seeds} seeds, exploration T = {schedule.decay_T:g}"
         + (f"; every run trained over robot family {schedule.robots!r}" if schedule.robots else "")
-        + (f"; this invocation took {wall_s / 60:.1f} min of wall time, reusing runs it found" if wall_s else "")
+        + (f"; this invocation took {wall_s / 60:.1f} min of wall time, training every run not already "
+           "in its runs folder" if wall_s else "")
         + ").",
         f"Training time per run, one process each ({os.cpu_count()} cores shared): "
         + ", ".join(f"{name} {np.mean(t):.0f} s" for name, t in data.train_seconds.items()) + ".",
