@@ -138,9 +138,9 @@ def best_family_constant(terrain: str, family, max_steps: int, count: int = BEST
 
 BLEND_SHARES = (0.25, 0.5, 0.75)    # how far toward another action a blend goes
 BLEND_TOWARD = 3                     # toward each of the next best actions held constant
-BLEND_ROBOTS = 200                   # selection robots a blend is judged on: on 50, the
-                                     # flat ground's pick walks 189 of 200 held-out robots,
-                                     # on 200 it walks 197 (docs/learners.md, "A bias prior")
+# Selection robots a blend is judged on. On 50, flat ground's pick walks 189 of 200 held-out
+# robots; on 200, 197 (docs/learners.md, "Which robots the tables lose, and a bias prior").
+BLEND_ROBOTS = 200
 
 
 @functools.lru_cache(maxsize=16)
@@ -151,7 +151,7 @@ def best_family_blend(terrain: str, family, max_steps: int, count: int = BLEND_R
     next best actions', if one such blend held constant walks better on `count` selection
     robots (full walks, then mean distance; no bias on a tie). The bias is what a CAQ bias mean
     holds (Eq. 4 with B = Bm): an open-loop gait between two paradigm actions, which no
-    paradigm action is (docs/learners.md, "A bias prior")."""
+    paradigm action is (docs/learners.md, "Which robots the tables lose")."""
     best = best_family_constant(terrain, family, max_steps, sim=sim)
     scores = family_constant_scores(terrain, family, max_steps, count, sim)
     others = sorted((a for a in range(len(scores)) if a != best), key=lambda a: (*scores[a], -a), reverse=True)
