@@ -109,7 +109,8 @@ class DebouncedEnv(BioloidEnv):
     def step(self, action):
         import math
 
-        from sim2d.env import fallen_by_perceive, reward_eq9
+        from sim2d.env import reward_eq9
+        from sim2d.model import fallen_by_registers
         from sim2d.model import control_cycle
         a, bias = self._parse_action(action)
         phase = self.clock.phase
@@ -121,7 +122,7 @@ class DebouncedEnv(BioloidEnv):
         for _ in range(phase_cycles[phase - 1]):
             registers = control_cycle(self.model, goals)
             self.clock.tick()
-            run = run + 1 if fallen_by_perceive(*registers) else 0
+            run = run + 1 if fallen_by_registers(*registers) else 0
             tilt = max(abs(math.degrees(x)) for x in self.model.torso_pitch_roll_rad())
             if run >= self.debounce or tilt > P.STATE_FALL_TILT_CDEG / 100:
                 down = True
@@ -192,7 +193,7 @@ def after_fall(action: int, count: int, seed: int, family: str, max_steps: int) 
     tilts past the rule's own 35 degrees (a robot on the floor)."""
     import math
 
-    from sim2d.env import fallen_by_perceive
+    from sim2d.model import fallen_by_registers
     from sim2d.model import control_cycle
     tilt_limit = P.STATE_FALL_TILT_CDEG / 100
     env = BioloidEnv("flat")
@@ -211,7 +212,7 @@ def after_fall(action: int, count: int, seed: int, family: str, max_steps: int) 
             for _ in range(env.gait.phase_cycles[phase - 1]):
                 registers = control_cycle(env.model, goals)
                 env.clock.tick()
-                if fallen_by_perceive(*registers):
+                if fallen_by_registers(*registers):
                     fired, run = fired + 1, run + 1
                     first = step + 1 if first is None else first
                     longest = max(longest, run)

@@ -42,7 +42,8 @@ import pymunk
 from bipedq_core import profile as P
 from bipedq_core import task
 from sim2d import model as M
-from sim2d.env import BioloidEnv, fallen_by_perceive
+from sim2d.env import BioloidEnv
+from sim2d.model import fallen_by_registers
 from sim2d.family import load_family
 from sim2d.model import PhysicsSettings
 
@@ -100,7 +101,7 @@ def walk_ignoring_rule(env, action, robot, max_steps, on_cycle=None):
             cycle += 1
             if on_cycle is not None:
                 on_cycle(cycle, step + 1, registers)
-            if fallen_by_perceive(*registers):
+            if fallen_by_registers(*registers):
                 fired.append(cycle)
                 first_phase = step + 1 if first_phase is None else first_phase
             if max(abs(math.degrees(x)) for x in env.model.torso_pitch_roll_rad()) > tilt:
@@ -133,7 +134,7 @@ def events(action, count, seed, family, max_steps, physics=PhysicsSettings(), ro
             # both planes' sole loads and centre-of-mass accelerations on the cycle the rule fires
             sag, lat = _plane_snapshot(env.model.sag), _plane_snapshot(env.model.lat)
             prev, planes["prev"] = planes["prev"], (sag[7], lat[7])
-            if fallen_by_perceive(*registers) and not planes["at"]:
+            if fallen_by_registers(*registers) and not planes["at"]:
                 dt, prev = M.CONTROL_PERIOD_S, prev or (math.nan, math.nan)
                 planes["at"] = {"sag_N": sum(sag[0]), "lat_N": sum(lat[0]),
                                 "sag_g": (sag[7] - prev[0]) / dt / G, "lat_g": (lat[7] - prev[1]) / dt / G,
@@ -276,7 +277,7 @@ def trace(robot_index, action, count, seed, family, max_steps, before, after,
                     prev = {"sag": sag[7], "lat": lat[7]}
                 continue
             rn, ln = loads_N(registers)
-            flag = " <- rule fires" if fallen_by_perceive(*registers) else ""
+            flag = " <- rule fires" if fallen_by_registers(*registers) else ""
             print(f"cycle {cycle} (phase {step + 1}): boards r {rn:5.2f} N, l {ln:5.2f} N; "
                   f"lateral leg length change r {rows[0][1][0] * 1000:+.2f} l {rows[0][1][1] * 1000:+.2f} mm{flag}")
             for k, dl, sag, lat, pitch, roll in rows:

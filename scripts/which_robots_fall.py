@@ -55,7 +55,7 @@ def main() -> int:
 
     from bipedq.evaluate import constant_policy, load_table, table_policy, walk
     from bipedq.learners import common
-    from bipedq.robustness import BLEND_SHARES
+    from bipedq.robustness import BLEND_SHARES, blend_bias
     from bipedq_core import profile as P
     family = common.load_robot_family(args.family)
     robots = family.held_out(args.count)
@@ -65,9 +65,8 @@ def main() -> int:
     policies.update({f"constant {P.ACTIONS_NAMES[a]}": constant_policy(a) for a in args.constants})
     if args.blend:
         a, b = args.blend
-        toward = np.subtract(P.ACTIONS_DELTA_CDEG[b], P.ACTIONS_DELTA_CDEG[a])
         for share in BLEND_SHARES:
-            bias = [int(round(v)) for v in share * toward]
+            bias = blend_bias(a, b, share)
             policies[f"{P.ACTIONS_NAMES[a]} {share:g} toward {P.ACTIONS_NAMES[b]} {bias}"] = constant_policy(a, bias)
 
     walked = {name: [] for name in policies}       # per policy: (full, distance m) per robot

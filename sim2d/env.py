@@ -13,15 +13,12 @@ from bipedq_core import task
 
 from . import terrain as T
 from .gait import GaitTable
-from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle, fallen_by_registers, walk_cycles
+from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle, walk_cycles
 from .robot import NOMINAL, RobotParams
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
 _CENTRE = P.STATE_GRID_ROWS // 2, P.STATE_GRID_COLS // 2
 BIAS_LIMIT_CDEG = 3000.0
-
-
-fallen_by_perceive = fallen_by_registers   # the name scripts and tests import from here
 
 
 def in_stable_region(state: int) -> bool:

@@ -509,7 +509,7 @@ class BipedModel:
         registers show a fall: (registers, cycles run). The same run as those calls, bit for
         bit, noise draws included; on the C path the whole loop is one call (an env step)."""
         if self._c is None:
-            return walk_cycles(self, goals, cycles)
+            return _walk_cycle_by_cycle(self, goals, cycles)
         self.set_goals(goals)
         noisy = self._noise_scale_mN is not None
         if cycles > len(self._noise_z):
@@ -659,9 +659,13 @@ def walk_cycles(model, goals: list[int] | tuple[int, ...], cycles: int) -> tuple
     """One gait phase: control_cycle(model, goals) up to `cycles` times, stopping after the
     first cycle whose registers show a fall. (registers, cycles run). A BipedModel runs it
     through BipedModel.walk_cycles (one C call); any model with the control_cycle interface
-    (sim3d's too) through this loop."""
-    if isinstance(model, BipedModel) and model.accelerated:
+    (sim3d's too) one control_cycle at a time."""
+    if isinstance(model, BipedModel):
         return model.walk_cycles(goals, cycles)
+    return _walk_cycle_by_cycle(model, goals, cycles)
+
+
+def _walk_cycle_by_cycle(model, goals, cycles: int) -> tuple[tuple, int]:
     registers, ran = None, 0
     while ran < cycles:
         registers = control_cycle(model, goals)

@@ -143,6 +143,13 @@ BLEND_TOWARD = 3                     # toward each of the next best actions held
 BLEND_ROBOTS = 200
 
 
+def blend_bias(action: int, toward: int, share: float) -> tuple[int, ...]:
+    """The bias (cdeg, whole) that moves `action`'s element angles `share` of the way toward
+    `toward`'s."""
+    step = np.subtract(P.ACTIONS_DELTA_CDEG[toward], P.ACTIONS_DELTA_CDEG[action])
+    return tuple(int(round(v)) for v in share * step)
+
+
 @functools.lru_cache(maxsize=16)
 def best_family_blend(terrain: str, family, max_steps: int, count: int = BLEND_ROBOTS,
                       sim: str = "sim2d") -> tuple[int, tuple[int, ...]]:
@@ -159,9 +166,8 @@ def best_family_blend(terrain: str, family, max_steps: int, count: int = BLEND_R
     robots = family.selection(count)
     chosen, chosen_score = (0,) * common.ELEMENTS, scores[best]
     for toward in others[:BLEND_TOWARD]:
-        step = np.subtract(P.ACTIONS_DELTA_CDEG[toward], P.ACTIONS_DELTA_CDEG[best])
         for share in BLEND_SHARES:
-            bias = tuple(int(round(v)) for v in share * step)
+            bias = blend_bias(best, toward, share)
             if max(abs(b) for b in bias) > CAQConfig.bm_limit_cdeg:
                 continue            # more than a CAQ bias may hold
             w = walk_robots(constant_policy(best, bias), "", terrain, robots, max_steps, env)

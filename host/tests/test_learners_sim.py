@@ -217,7 +217,6 @@ def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp
 def test_a_blend_is_the_family_gait_moved_toward_another_action_only_where_it_walks_better():
     from bipedq import robustness as R
     from bipedq.evaluate import constant_policy
-    from bipedq_core import profile as P
     family = common.load_robot_family("bioloid")
     count, steps = 4, 40
     action, bias = R.best_family_blend("flat", family, steps, count=count)
@@ -227,9 +226,8 @@ def test_a_blend_is_the_family_gait_moved_toward_another_action_only_where_it_wa
     def score(b):
         w = R.walk_robots(constant_policy(action, b), "", "flat", robots, steps)
         return w.full, float(np.mean(w.distance_m))
-    lines = [np.subtract(P.ACTIONS_DELTA_CDEG[t], P.ACTIONS_DELTA_CDEG[action]) for t in range(16) if t != action]
     if any(bias):
-        assert any(np.array_equal(np.round(s * d), bias) for d in lines for s in R.BLEND_SHARES)
+        assert bias in {R.blend_bias(action, t, s) for t in range(16) if t != action for s in R.BLEND_SHARES}
         assert max(map(abs, bias)) <= 300 and score(bias) > score((0,) * 7)
     else:
         assert bias == (0,) * 7

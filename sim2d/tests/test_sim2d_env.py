@@ -166,13 +166,13 @@ def test_a_good_action_walks_the_whole_300_phase_episode_on_flat_ground():
 
 
 def test_the_envs_per_cycle_fall_check_is_exactly_perceives():
-    from sim2d.env import fallen_by_perceive
+    from sim2d.model import fallen_by_registers
     rng = np.random.default_rng(0)
     for _ in range(20000):
         forces = rng.integers(0, 3000, 8) * rng.integers(0, 2, 8)
         pitch, roll = rng.integers(-4000, 4000, 2), rng.integers(-4000, 4000, 2)
         args = (forces.tolist(), pitch.tolist(), roll.tolist())
-        assert fallen_by_perceive(*args) == chain.perceive(*args).fallen, args
+        assert fallen_by_registers(*args) == chain.perceive(*args).fallen, args
 
 
 def test_the_gif_command_writes_an_animated_episode(tmp_path):

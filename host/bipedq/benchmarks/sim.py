@@ -79,7 +79,8 @@ def _env_s_per_cycle(env, action: int, cycles: int) -> float:
 
 def run(args) -> int:
     from sim2d import model as M
-    from sim2d.env import BioloidEnv, fallen_by_perceive
+    from sim2d.env import BioloidEnv
+    from sim2d.model import fallen_by_registers
 
     cycles = 2000 if getattr(args, "quick", False) else 10000
     period_s = M.CONTROL_PERIOD_S
@@ -106,7 +107,7 @@ def run(args) -> int:
         st["g"] = goals[phase - 1]
 
     def model_cycle(st):
-        return fallen_by_perceive(*M.control_cycle(st["m"], st["g"]))
+        return fallen_by_registers(*M.control_cycle(st["m"], st["g"]))
 
     raw_s = _walk(cycles, raw_phase, raw_cycle, new_model)
     model_s = _walk(cycles, model_phase, model_cycle, new_model)
@@ -144,13 +145,13 @@ def _sim3d(cycles: int, goals, action: int, period_s: float, sim2d_model_s: floa
     except ImportError as e:
         print(f"  sim3d: not measured ({e})")
         return
-    from sim2d.env import fallen_by_perceive
+    from sim2d.model import fallen_by_registers
 
     def model_phase(st, phase):
         st["g"] = goals[phase - 1]
 
     def model_cycle(st):
-        return fallen_by_perceive(*control_cycle(st["m"], st["g"]))
+        return fallen_by_registers(*control_cycle(st["m"], st["g"]))
 
     model_s = _walk(cycles, model_phase, model_cycle, lambda: {"m": Bioloid3D("flat")})
     env_s = _env_s_per_cycle(Bioloid3DEnv("flat"), action, cycles)

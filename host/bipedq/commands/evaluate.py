@@ -25,17 +25,23 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _terrain(args) -> str:
+def _run_config(run_dir: str) -> dict | None:
+    """The RunConfig fields of DIR's checkpoint, or None for a bare table.bin."""
     from pathlib import Path
+    ckpt = Path(run_dir) / "checkpoint.npz"
+    if not ckpt.exists():
+        return None
+    from bipedq.learners.trainer import read_checkpoint
+    return read_checkpoint(ckpt)[0]["config"]
 
+
+def _terrain(args, config: dict | None) -> str:
     from bipedq.errors import UserError
     from bipedq.learners import common
     if args.terrain:
         return common.check_terrain(args.terrain)
-    ckpt = Path(args.run_dir) / "checkpoint.npz"
-    if ckpt.exists():
-        from bipedq.learners.trainer import read_checkpoint
-        return read_checkpoint(ckpt)[0]["config"]["terrain"]
+    if config is not None:
+        return config["terrain"]
     raise UserError("--terrain is required (no run directory to read it from)")
 
 
@@ -43,7 +49,9 @@ def run(args) -> int:
     from bipedq.errors import UserError
     from bipedq.evaluate import evaluate_table, load_table
     from bipedq.learners import common
-    terrain = _terrain(args)
+    # the checkpoint is read only when needed: the terrain, or a family run's start gait
+    config = _run_config(args.run_dir) if not args.terrain or args.robots else None
+    terrain = _terrain(args, config)
     if args.episodes < 1:
         raise UserError("--episodes must be at least 1")
     common.check_sim(args.sim)
@@ -51,7 +59,7 @@ def run(args) -> int:
         common.load_robot_family(args.robots)       # a bad family file: say so before anything runs
     table = load_table(args.run_dir)
     if args.robots:
-        return _run_family(args, table, terrain)
+        return _run_family(args, table, terrain, _start_gait(config))
     env = common.make_env(terrain, sim=args.sim)
     results = []
     for seed in range(args.episodes):
@@ -71,20 +79,15 @@ def run(args) -> int:
     return 0
 
 
-def _start_gait(args):
-    """(prior action, prior bias) of DIR's run if it started CAQ from a prior bias, else None."""
-    from pathlib import Path
-    ckpt = Path(args.run_dir) / "checkpoint.npz"
-    if not ckpt.exists():
-        return None
-    from bipedq.learners.trainer import read_checkpoint
-    hyper = read_checkpoint(ckpt)[0]["config"].get("hyper", {})
+def _start_gait(config: dict | None):
+    """(prior action, prior bias) of a run that started CAQ from a prior bias, else None."""
+    hyper = (config or {}).get("hyper", {})
     if hyper.get("prior_bias_cdeg") is None:
         return None
     return int(hyper["prior_action"]), tuple(hyper["prior_bias_cdeg"])
 
 
-def _run_family(args, table, terrain: str) -> int:
+def _run_family(args, table, terrain: str, start_gait) -> int:
     import sys
     import time
 
@@ -96,7 +99,7 @@ def _run_family(args, table, terrain: str) -> int:
     t0 = time.perf_counter()
     bar = (lambda xs: tqdm(xs, unit="robot", desc="held-out robots")) if sys.stderr.isatty() else None
     result = robustness.held_out(table, terrain, args.robots, args.count, args.robot_seed,
-                                 args.max_steps, progress=bar, sim=args.sim, start_gait=_start_gait(args))
+                                 args.max_steps, progress=bar, sim=args.sim, start_gait=start_gait)
     for line in result.lines():
         print(line)
     print(f"  ({time.perf_counter() - t0:.1f} s)")
