@@ -191,6 +191,49 @@ def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_tab
     assert last < untrained <= results[0.9], (last, results, untrained)
 
 
+def test_an_evaluation_stops_early_only_when_walking_every_robot_would_not_make_it_a_finalist():
+    # SelectionJudge stops once the robots left cannot lift the key past the last finalist's.
+    # Whatever the bar, a judgement that stopped is one whose full figures are below it, and one
+    # that did not is the full judgement itself, figure for figure (robots walked hardest first).
+    from bipedq.learners.daq import DAQ, DAQConfig
+    from bipedq.learners.trainer import Judgement, SelectionJudge
+    cfg = RunConfig("daq", "flat", 1, 0, max_steps=80, robots="bioloid")
+    env = common.make_env("flat", cfg.reward_lambda, robots="bioloid")
+    robots = common.load_robot_family("bioloid").selection(8)
+    learner = DAQ(DAQConfig(prior_action=10.0))           # a constant action: falls on 3 of the 8
+    full = SelectionJudge(robots).judge(env, learner, 0, cfg)
+    key = lambda j: (j.crossed, j.steps, j.distance_m)  # noqa: E731
+    assert 0 < full.fallen < 8 and full.robots == 8, full
+    stopped = 0
+    for bar in [(0, full.steps - 1.0, 0.0), (0, full.steps, full.distance_m), (0, full.steps + 1.0, 0.0),
+                (0, full.steps + 10.0, 0.0), (0, 80.0, 0.0), (1, 0.0, 0.0)]:
+        judge = SelectionJudge(robots, falls=[0, 0, 0, 0, 0, 1, 2, 0])    # some order, not the robots'
+        j = judge.judge(env, learner, 0, cfg, to_beat=bar)
+        if j.robots < 8:
+            stopped += 1
+            assert key(full) < bar, (bar, full, j)
+        else:
+            assert j == Judgement(full.steps, full.distance_m, full.fallen, full.crossed, 8), bar
+        assert sum(judge.falls) == 3 + j.fallen, "each fall is counted toward the next order"
+    assert stopped >= 3, "a bar well above the full figures stops it (on flat ground, one to cross too)"
+
+
+def test_stopping_evaluations_early_keeps_the_finalists_and_the_table(tmp_path, monkeypatch):
+    # The same run with every evaluation walking every selection robot writes the same
+    # finalists.csv and table.bin: stopping early saves time and changes no choice.
+    from bipedq.learners import trainer
+    cfg = RunConfig("daq", "flat", 40, 0, max_steps=60, robots="bioloid", selection_robots=4,
+                    finalists=2, eval_every=5, hyper={"decay_T": 5.0, "prior_action": 10.0, "alpha": 0.9})
+    train(cfg, tmp_path / "stopping", progress=False, generation=1)
+    monkeypatch.setattr(trainer.Finalists, "entry_key", lambda self: None)
+    train(cfg, tmp_path / "every_robot", progress=False, generation=1)
+    files = lambda d: [(tmp_path / d / f).read_bytes() for f in ("finalists.csv", "table.bin", "log.csv")]  # noqa: E731
+    assert files("stopping") == files("every_robot")
+    stopped = read_eval_log(tmp_path / "stopping" / "eval.csv")["robots"]
+    assert (read_eval_log(tmp_path / "every_robot" / "eval.csv")["robots"] == 4).all()
+    assert (stopped < 4).any(), "some evaluations stopped early"
+
+
 def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp_path):
     # table.bin's policy is the best of many greedy evaluations on the same selection robots, so
     # the luckiest on them (docs/learners.md, "Finalists"). The best few, the untrained policy
@@ -203,7 +246,9 @@ def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp
     with open(tmp_path / "finalists.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     evals = read_eval_log(tmp_path / "eval.csv")
-    on_selection = sorted(zip(-evals["crossed"], -evals["steps"], -evals["distance_m"], evals["episode"]))
+    walked_all = evals["robots"] == 3          # the others stopped once they could not be finalists
+    on_selection = sorted(zip(-evals["crossed"][walked_all], -evals["steps"][walked_all],
+                              -evals["distance_m"][walked_all], evals["episode"][walked_all]))
     assert [int(r["episode"]) for r in rows] == [int(e) for *_, e in on_selection[:3]], "the 3 best"
     fresh = lambda r: (int(r["confirm_crossed"]), float(r["confirm_steps"]), float(r["confirm_distance_m"]))  # noqa: E731
     chosen = [r for r in rows if r["chosen"] == "1"]

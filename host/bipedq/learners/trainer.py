@@ -36,8 +36,10 @@ LOG_FIELDS = ["episode", "steps", "distance_m", "fallen", "return", "random_step
               "crossed", "robot", "fallback_steps"]
 LOG_TEXT_FIELDS = ("robot",)     # the robot walked: "nominal" or the family draw's label
 # For a run over a robot family, steps / distance_m / fallen / crossed of eval.csv are the mean
-# steps and distance and the counts fallen and crossed over its selection robots.
-EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen", "crossed"]
+# steps and distance and the counts fallen and crossed over the selection robots it walked:
+# robots says how many. An evaluation stops early (robots < selection_robots) once it can no
+# longer enter the finalists, whatever the robots left would walk (SelectionJudge).
+EVAL_FIELDS = ["episode", "steps", "distance_m", "fallen", "crossed", "robots"]
 # finalists.csv (a family run): each finalist's figures on the selection robots, then on the
 # confirmation robots, and which one table.bin holds.
 FINALIST_FIELDS = ["episode", "selection_steps", "selection_distance_m", "selection_crossed",
@@ -211,12 +213,16 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 
 def save_checkpoint(path: Path, cfg: RunConfig, learner, episodes_done: int,
-                    train_s: float = 0.0, finalists: "Finalists | None" = None) -> None:
+                    train_s: float = 0.0, finalists: "Finalists | None" = None,
+                    selection_falls: list[int] | None = None) -> None:
     """train_s: wall time spent training so far (over resumes), for reports; not a result.
     "best" is the policy table.bin holds (init_learner and reexport_table read it); "finalists"
-    the evaluations it is chosen from, kept for a resume."""
+    the evaluations it is chosen from, and "selection_falls" the order the selection robots are
+    walked in (SelectionJudge), both kept for a resume."""
     meta = {"format": CHECKPOINT_FORMAT, "episodes_done": episodes_done, "train_s": round(train_s, 3),
             "config": dataclasses.asdict(cfg)}
+    if selection_falls is not None:
+        meta["selection_falls"] = list(map(int, selection_falls))
     arrays = {f"learner_{k}": v for k, v in learner.arrays().items()}
     table = finalists.table if finalists is not None else None
     if table is not None:
@@ -271,7 +277,8 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def read_eval_log(path: str | Path) -> dict[str, np.ndarray]:
-    """DIR/eval.csv as columns of floats (empty columns for a run without one)."""
+    """DIR/eval.csv as columns of floats (empty columns for a run without one); robots is 0 in
+    an eval.csv written before that column, when every evaluation walked every robot."""
     rows = _log_rows(Path(path))
     return {k: np.array([float(r.get(k) or 0) for r in rows]) for k in EVAL_FIELDS}
 
@@ -402,6 +409,10 @@ class Finalists:
         """The policy table.bin holds: the confirmed one, else the best on the selection robots."""
         return self.chosen or self.best
 
+    def entry_key(self) -> tuple | None:
+        """The key an evaluation must exceed to become a finalist; None while there is room."""
+        return self.kept[-1].key() if len(self.kept) == self.size else None
+
     def offer(self, episode: int, r: "common.EpisodeResult | Judgement", learner) -> None:
         c = Candidate(episode, r.steps, r.distance_m, int(r.crossed), {})
         if len(self.kept) == self.size and c.key() <= self.kept[-1].key():
@@ -438,22 +449,61 @@ def confirm_finalists(env, learner, cfg: "RunConfig", robots: list, finalists: F
 @dataclass
 class Judgement:
     """A greedy policy judged on several robots: crossed and fallen are counts, steps and
-    distance_m means (Finalists compares crossings, then steps, then distance)."""
+    distance_m means (Finalists compares crossings, then steps, then distance), over the
+    `robots` it walked (all of them unless it stopped early)."""
     steps: float
     distance_m: float
     fallen: int
     crossed: int
+    robots: int = 1
 
 
 def judge_greedy(env, learner, episode: int, cfg: RunConfig, robots: list) -> "common.EpisodeResult | Judgement":
     """The greedy policy as the firmware would run it: on the env's robot, or averaged over
-    `robots` (a family run's selection robots)."""
+    `robots` (every one walked)."""
     if not robots:
         return common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
-    rs = [common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode, robot=r)
-          for r in robots]
-    return Judgement(float(np.mean([r.steps for r in rs])), float(np.mean([r.distance_m for r in rs])),
-                     sum(r.fallen for r in rs), sum(r.crossed for r in rs))
+    return SelectionJudge(robots).judge(env, learner, episode, cfg)
+
+
+class SelectionJudge:
+    """A family run's selection robots, judging each greedy evaluation on them.
+
+    Most evaluations cannot become finalists: late in a run the finalists fall on a robot or
+    two of 50, and a policy that has already fallen on more cannot reach them. So once the
+    best key the robots left could give (every one walked in full, on the seesaw crossing) is below
+    the last finalist's, the evaluation stops: the finalists, and so table.bin, are exactly
+    those of judging every robot. The robots that made earlier policies fall are walked first,
+    where a policy that will not make it shows so soonest. Each robot's episode depends only
+    on the robot and the episode (common.evaluate_greedy), and the means are taken in the
+    robots' own order, so the order changes no figure of a full judgement."""
+
+    def __init__(self, robots: list, falls: list[int] | None = None):
+        self.robots = list(robots)
+        self.falls = list(falls) if falls is not None else [0] * len(self.robots)  # per robot, so far
+
+    def walking_order(self) -> list[int]:
+        return sorted(range(len(self.robots)), key=lambda i: -self.falls[i])      # ties: robot order
+
+    def judge(self, env, learner, episode: int, cfg: RunConfig, to_beat: tuple | None = None) -> Judgement:
+        """Walk the greedy policy on the robots, stopping once its key cannot exceed `to_beat`
+        (a Candidate.key(); None: walk every one)."""
+        n, results = len(self.robots), {}
+        crossed = steps_sum = 0
+        crossings_left = cfg.terrain == "seesaw"      # only the seesaw has an end to cross to
+        for i in self.walking_order():
+            r = common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode, robot=self.robots[i])
+            results[i] = r
+            self.falls[i] += int(r.fallen)
+            crossed, steps_sum = crossed + int(r.crossed), steps_sum + r.steps
+            left = n - len(results)
+            if left and to_beat is not None and \
+                    (crossed + left * crossings_left, (steps_sum + left * cfg.steps_per_episode) / n) \
+                    < tuple(to_beat[:2]):
+                break
+        rs = [results[i] for i in sorted(results)]
+        return Judgement(float(np.mean([r.steps for r in rs])), float(np.mean([r.distance_m for r in rs])),
+                         sum(r.fallen for r in rs), sum(r.crossed for r in rs), len(rs))
 
 
 @dataclass
@@ -482,6 +532,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     learner = (learner_factory or make_learner)(cfg)
     done, spent_before = 0, 0.0
     finalists = Finalists(cfg.finalists if cfg.robots else 1)
+    selection_falls = None      # per selection robot, the evaluations so far that fell on it
     if resume:
         if not ckpt.exists():
             raise UserError(f"--resume: {out} holds no checkpoint.npz to resume from")
@@ -495,6 +546,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         done = int(meta["episodes_done"])
         spent_before = float(meta.get("train_s", 0.0))
         finalists = Finalists.from_checkpoint(finalists.size, meta)
+        selection_falls = meta.get("selection_falls")
         _rewrite_log(log_path, _log_rows(log_path)[:done])   # rows past the checkpoint re-run
         _rewrite_log(eval_path, [r for r in _log_rows(eval_path) if int(r["episode"]) <= done],
                      EVAL_FIELDS)
@@ -512,7 +564,7 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     else:
         env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots, sim=cfg.sim)
     family = common.load_robot_family(cfg.robots) if cfg.robots else None
-    judges = family.selection(cfg.selection_robots, cfg.seed) if family else []
+    judges = SelectionJudge(family.selection(cfg.selection_robots, cfg.seed), selection_falls) if family else None
     T = learner.config.decay_T
     t0, start = time.perf_counter(), done
     interrupted = False
@@ -527,13 +579,17 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
         evals = csv.DictWriter(eval_file, EVAL_FIELDS, lineterminator="\n")
 
         def evaluate(episode: int) -> None:
-            r = judge_greedy(env, learner, episode, cfg, judges)
+            if judges is None:
+                r = judge_greedy(env, learner, episode, cfg, [])
+            else:
+                r = judges.judge(env, learner, episode, cfg, finalists.entry_key())
+            robots = getattr(r, "robots", 1)
             evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
-                            "fallen": int(r.fallen), "crossed": int(r.crossed)})
+                            "fallen": int(r.fallen), "crossed": int(r.crossed), "robots": robots})
             eval_file.flush()
             # The untrained policy is the curves' baseline only, on the nominal robot; over a
             # family it is the gait prior, which a table must beat on fresh robots to replace.
-            if episode > 0 or family is not None:
+            if (episode > 0 or family is not None) and (judges is None or robots == len(judges.robots)):
                 finalists.offer(episode, r, learner)
 
         if done == 0 and greedy_evals:
@@ -558,13 +614,15 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
                                 f"best greedy {finalists.best.steps if finalists.best else '-'}",
                                 refresh=False)
             if done % cfg.checkpoint_every == 0 and done < cfg.episodes:
-                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists)
+                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists,
+                                judges.falls if judges else None)
         if not interrupted and family is not None and finalists.kept:
             last = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
             confirm_finalists(env, learner, cfg, family.confirmation(cfg.selection_robots, cfg.seed),
                               finalists, out / "finalists.csv")
             learner.load_arrays(last)
-        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists)
+        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists,
+                        judges.falls if judges else None)
     if not interrupted:        # the checkpoint holds the last policy; table.bin the chosen one
         if finalists.table is not None:
             learner.load_arrays(finalists.table.arrays)

@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import Results, smooth
-from .runs import RunData
+from bipedq_core import task
+
+from .runs import CAQ_EXPERIMENTS, RunData
 
 GREEDY_FIGURE = "greedy_evaluations.png"
 GREEDY_RUNS = {"flat_caq": "CAQ flat", "flat_daq": "DAQ flat", "uphill_caq": "CAQ uphill",
@@ -44,18 +46,28 @@ def _figure(path: Path, title: str, curves: dict, window: int, ylabel: str) -> N
 
 
 def _eval_figure(path: Path, eval_logs: dict[str, list[dict]], names: dict[str, str]) -> None:
-    """The greedy evaluations of eval.csv (every 25 episodes): each seed's steps."""
+    """The greedy evaluations of eval.csv (every 25 episodes): each seed's mean steps. An
+    evaluation that stopped early, once it could no longer become a finalist, is drawn as a
+    triangle at the most it could have reached: every robot left walked in full."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.6 * len(names)), sharex=True)
     for ax, (name, label) in zip(np.atleast_1d(axes), names.items()):
+        max_steps = task.EPISODE_STEPS[CAQ_EXPERIMENTS[name][1]]
         for s, ev in enumerate(eval_logs[name]):
-            if len(ev["episode"]):
-                ax.plot(ev["episode"], ev["steps"], ".", alpha=0.6, label=f"seed {s}")
+            if not len(ev["episode"]):
+                continue
+            robots = ev["robots"]
+            everyone = robots.max()
+            full = (robots == 0) | (robots == everyone)
+            line, = ax.plot(ev["episode"][full], ev["steps"][full], ".", alpha=0.6, label=f"seed {s}")
+            ceiling = (ev["steps"] * robots + (everyone - robots) * max_steps) / max(everyone, 1)
+            ax.plot(ev["episode"][~full], ceiling[~full], "v", ms=3, alpha=0.4, color=line.get_color())
         ax.set_ylabel(f"{label}\nsteps")
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
     np.atleast_1d(axes)[-1].set_xlabel("episode")
-    fig.suptitle("Greedy policy evaluated every 25 episodes (eval.csv); table.bin is the best")
+    fig.suptitle("Greedy policy evaluated every 25 episodes (eval.csv); table.bin is the best\n"
+                 "(triangles: stopped early, unable to become a finalist; the most it could reach)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
