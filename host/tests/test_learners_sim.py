@@ -3,6 +3,8 @@ evaluate` walks the exported table as the firmware would. Same seed, same run is
 package: the trainer's in test_learners_core.py, the env's in sim2d/tests/test_sim2d_env.py."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -225,6 +227,10 @@ def test_stopping_evaluations_early_keeps_the_finalists_and_the_table(tmp_path, 
     cfg = RunConfig("daq", "flat", 40, 0, max_steps=60, robots="bioloid", selection_robots=4,
                     finalists=2, eval_every=5, hyper={"decay_T": 5.0, "prior_action": 10.0, "alpha": 0.9})
     train(cfg, tmp_path / "stopping", progress=False, generation=1)
+    # resumed halfway, the robots are walked in the same order (the checkpoint keeps it)
+    train(dataclasses.replace(cfg, episodes=20), tmp_path / "resumed", progress=False, generation=1)
+    train(cfg, tmp_path / "resumed", resume=True, progress=False, generation=1)
+    assert (tmp_path / "resumed" / "eval.csv").read_bytes() == (tmp_path / "stopping" / "eval.csv").read_bytes()
     monkeypatch.setattr(trainer.Finalists, "entry_key", lambda self: None)
     train(cfg, tmp_path / "every_robot", progress=False, generation=1)
     files = lambda d: [(tmp_path / d / f).read_bytes() for f in ("finalists.csv", "table.bin", "log.csv")]  # noqa: E731
