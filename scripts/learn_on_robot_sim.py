@@ -1,9 +1,14 @@
 #!/usr/bin/env python3
-"""The fine-tuning of scripts/learn_on_robot.py in sim2d alone, over more held-out robots: the
-host-driven walk through the firmware is sim2d's episode step for step
-(hil_tests/test_hil_learn_on_robot.py), so this measures the same learning, faster.
+"""The fine-tuning of scripts/learn_on_robot.py in the simulator alone, over more held-out
+robots: the host-driven walk through the firmware is sim2d's episode step for step
+(hil_tests/test_hil_learn_on_robot.py), so this measures the same learning, faster. With
+--sim3d the robot is sim3d's nominal one instead (the firmware's run of it gave the same
+log.csv and learned arrays, docs/learning_on_robot.md). table.bin is the last policy, as on a
+robot, where no greedy evaluation comes free.
 
     .venv/bin/python scripts/learn_on_robot_sim.py --robots 10 --episodes 50 --out /tmp/lor_sim
+    .venv/bin/python scripts/learn_on_robot_sim.py --sim3d --algos caq --init-runs runs/r11/blend/seed0 \
+        --set beta_p=0.1 --set beta_n=-0.1 --out /tmp/lor_sim3d
 """
 from __future__ import annotations
 
@@ -19,6 +24,7 @@ import learn_on_robot as lor
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", type=int, default=10, help="the first N held-out family robots")
+    ap.add_argument("--sim3d", action="store_true", help="sim3d's nominal robot instead")
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--init-runs", default="runs/flat_{algo}")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
@@ -29,7 +35,8 @@ def main() -> int:
     from bipedq.learners import common, trainer
     from bipedq.robot_train import init_settings
     from bipedq.tablefile import read_table_file
-    robots = common.load_robot_family("bioloid").held_out(args.robots, 0)
+    robots = [None] if args.sim3d else common.load_robot_family("bioloid").held_out(args.robots, 0)
+    sim = "sim3d" if args.sim3d else "sim2d"
     overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
     results = []
     for algo in args.algos:
@@ -41,12 +48,13 @@ def main() -> int:
                                     init=str(init), episode_offset=episodes)
             out = args.out / f"{algo}_{i}"
             trainer.train(cfg, out, progress=False, generation=2, greedy_evals=False,
-                          env_factory=lambda terrain, lam, r=robot: _one_robot_env(terrain, lam, r))
+                          env_factory=lambda terrain, lam, r=robot: _one_robot_env(terrain, lam, r, sim))
             log = trainer.read_log(out / "log.csv")
             steps = [int(s) for s in log["steps"]]
-            before = evaluate_table(read_table_file(init / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot)
-            after = evaluate_table(read_table_file(out / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot)
-            results.append({"algo": algo, "robot": i, "steps": steps, "steady_from": lor.steady_from(steps),
+            before = evaluate_table(read_table_file(init / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot, sim=sim)
+            after = evaluate_table(read_table_file(out / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot, sim=sim)
+            results.append({"algo": algo, "robot": "sim3d nominal" if args.sim3d else i, "steps": steps,
+                            "full": sum(s >= lor.MAX_STEPS for s in steps), "steady_from": lor.steady_from(steps),
                             "before_m": round(before.distance_m, 4), "after_m": round(after.distance_m, 4),
                             "before_steps": before.steps, "after_steps": after.steps,
                             "last5_m": round(float(np.mean(log["distance_m"][-5:])), 4)})
@@ -60,7 +68,10 @@ def main() -> int:
     return 0
 
 
-def _one_robot_env(terrain, reward_lambda, robot):
+def _one_robot_env(terrain, reward_lambda, robot, sim="sim2d"):
+    if sim == "sim3d":
+        from bipedq.learners import common
+        return common.make_env(terrain, reward_lambda, sim="sim3d")
     import sim2d
     return sim2d.BioloidEnv(terrain=terrain, reward_lambda=reward_lambda, robot=robot)
 
