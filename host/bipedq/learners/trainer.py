@@ -471,9 +471,9 @@ class SelectionJudge:
 
     Most evaluations cannot become finalists: late in a run the finalists fall on a robot or
     two of 50, and a policy that has already fallen on more cannot reach them. So once the
-    best key the robots left could give (every one walked in full, on the seesaw crossing) is below
-    the last finalist's, the evaluation stops: the finalists, and so table.bin, are exactly
-    those of judging every robot. The robots that made earlier policies fall are walked first,
+    best key the robots left could give (every one walked in full; on the seesaw, crossing)
+    is below the last finalist's, the evaluation stops: the finalists, and so table.bin, are
+    exactly those of judging every robot. The robots that made earlier policies fall are walked first,
     where a policy that will not make it shows so soonest. Each robot's episode depends only
     on the robot and the episode (common.evaluate_greedy), and the means are taken in the
     robots' own order, so the order changes no figure of a full judgement."""
