@@ -110,8 +110,7 @@ class DebouncedEnv(BioloidEnv):
         import math
 
         from sim2d.env import reward_eq9
-        from sim2d.model import fallen_by_registers
-        from sim2d.model import control_cycle
+        from sim2d.model import control_cycle, fallen_by_registers
         a, bias = self._parse_action(action)
         phase = self.clock.phase
         _, phase_cycles, start = self.gait.cycle(self._steps)
@@ -193,8 +192,7 @@ def after_fall(action: int, count: int, seed: int, family: str, max_steps: int) 
     tilts past the rule's own 35 degrees (a robot on the floor)."""
     import math
 
-    from sim2d.model import fallen_by_registers
-    from sim2d.model import control_cycle
+    from sim2d.model import control_cycle, fallen_by_registers
     tilt_limit = P.STATE_FALL_TILT_CDEG / 100
     env = BioloidEnv("flat")
     robots = load_family(family).held_out(count, seed)

@@ -43,9 +43,8 @@ from bipedq_core import profile as P
 from bipedq_core import task
 from sim2d import model as M
 from sim2d.env import BioloidEnv
-from sim2d.model import fallen_by_registers
 from sim2d.family import load_family
-from sim2d.model import PhysicsSettings
+from sim2d.model import PhysicsSettings, fallen_by_registers
 
 G = 9.81
 MIN_LOAD_N = P.STATE_MIN_SUPPORT_LOAD_MN / 1000.0

@@ -466,6 +466,12 @@ def judge_greedy(env, learner, episode: int, cfg: RunConfig, robots: list) -> "c
     return SelectionJudge(robots).judge(env, learner, episode, cfg)
 
 
+def mean_steps_ceiling(steps_walked: float, walked: int, robots: int, max_steps: int) -> float:
+    """The most mean phases a judgement over `robots` can reach once `walked` of them have
+    walked `steps_walked` phases in all: every robot left walks the whole episode."""
+    return (steps_walked + (robots - walked) * max_steps) / robots
+
+
 class SelectionJudge:
     """A family run's selection robots, judging each greedy evaluation on them.
 
@@ -497,9 +503,9 @@ class SelectionJudge:
             self.falls[i] += int(r.fallen)
             crossed, steps_sum = crossed + int(r.crossed), steps_sum + r.steps
             left = n - len(results)
-            if left and to_beat is not None and \
-                    (crossed + left * crossings_left, (steps_sum + left * cfg.steps_per_episode) / n) \
-                    < tuple(to_beat[:2]):
+            ceiling = (crossed + left * crossings_left,
+                       mean_steps_ceiling(steps_sum, len(results), n, cfg.steps_per_episode))
+            if left and to_beat is not None and ceiling < tuple(to_beat[:2]):
                 break
         rs = [results[i] for i in sorted(results)]
         return Judgement(float(np.mean([r.steps for r in rs])), float(np.mean([r.distance_m for r in rs])),
@@ -583,14 +589,19 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
                 r = judge_greedy(env, learner, episode, cfg, [])
             else:
                 r = judges.judge(env, learner, episode, cfg, finalists.entry_key())
-            robots = getattr(r, "robots", 1)
+            robots = r.robots if judges is not None else 1
             evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
                             "fallen": int(r.fallen), "crossed": int(r.crossed), "robots": robots})
             eval_file.flush()
             # The untrained policy is the curves' baseline only, on the nominal robot; over a
             # family it is the gait prior, which a table must beat on fresh robots to replace.
+            # An evaluation that stopped early is below the finalists already.
             if (episode > 0 or family is not None) and (judges is None or robots == len(judges.robots)):
                 finalists.offer(episode, r, learner)
+
+        def checkpoint() -> None:
+            save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists,
+                            judges.falls if judges is not None else None)
 
         if done == 0 and greedy_evals:
             evaluate(0)
@@ -614,15 +625,13 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
                                 f"best greedy {finalists.best.steps if finalists.best else '-'}",
                                 refresh=False)
             if done % cfg.checkpoint_every == 0 and done < cfg.episodes:
-                save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists,
-                                judges.falls if judges else None)
+                checkpoint()
         if not interrupted and family is not None and finalists.kept:
             last = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
             confirm_finalists(env, learner, cfg, family.confirmation(cfg.selection_robots, cfg.seed),
                               finalists, out / "finalists.csv")
             learner.load_arrays(last)
-        save_checkpoint(ckpt, cfg, learner, done, spent_before + time.perf_counter() - t0, finalists,
-                        judges.falls if judges else None)
+        checkpoint()
     if not interrupted:        # the checkpoint holds the last policy; table.bin the chosen one
         if finalists.table is not None:
             learner.load_arrays(finalists.table.arrays)

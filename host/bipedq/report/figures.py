@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import Results, smooth
+from bipedq.learners.trainer import mean_steps_ceiling
 from bipedq_core import task
 
 from .runs import CAQ_EXPERIMENTS, RunData
@@ -60,7 +61,7 @@ def _eval_figure(path: Path, eval_logs: dict[str, list[dict]], names: dict[str, 
             everyone = robots.max()
             full = (robots == 0) | (robots == everyone)
             line, = ax.plot(ev["episode"][full], ev["steps"][full], ".", alpha=0.6, label=f"seed {s}")
-            ceiling = (ev["steps"] * robots + (everyone - robots) * max_steps) / max(everyone, 1)
+            ceiling = mean_steps_ceiling(ev["steps"] * robots, robots, max(everyone, 1), max_steps)
             ax.plot(ev["episode"][~full], ceiling[~full], "v", ms=3, alpha=0.4, color=line.get_color())
         ax.set_ylabel(f"{label}\nsteps")
         ax.grid(alpha=0.3)
