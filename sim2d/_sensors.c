@@ -141,9 +141,9 @@ static int fallen(const sim2d_model *m)
 }
 
 /* Up to `cycles` control periods on the same goals, period k's noise from row k of the
- * buffer noise_z points to (8 doubles a row); stops after the first period whose registers
- * show a fall. Returns the periods run; noise_z points to row 0 again. */
-int32_t sim2d_walk(sim2d_model *m, int32_t cycles)
+ * buffer noise_z points to (8 doubles a row); with stop_at_fall, stops after the first period
+ * whose registers show a fall. Returns the periods run; noise_z points to row 0 again. */
+int32_t sim2d_walk(sim2d_model *m, int32_t cycles, int32_t stop_at_fall)
 {
     double *const rows = m->noise_z;
     int32_t k = 0;
@@ -151,7 +151,7 @@ int32_t sim2d_walk(sim2d_model *m, int32_t cycles)
         m->noise_z = rows + 8 * (int64_t)k;
         sim2d_period(m);
         k++;
-        if (fallen(m)) break;
+        if (stop_at_fall && fallen(m)) break;
     }
     m->noise_z = rows;
     return k;

@@ -39,4 +39,4 @@ typedef struct {
 
 void sim2d_registers(sim2d_model *m);
 void sim2d_period(sim2d_model *m);
-int32_t sim2d_walk(sim2d_model *m, int32_t cycles);
+int32_t sim2d_walk(sim2d_model *m, int32_t cycles, int32_t stop_at_fall);

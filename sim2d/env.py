@@ -13,7 +13,7 @@ from bipedq_core import task
 
 from . import terrain as T
 from .gait import GaitTable
-from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, control_cycle, walk_cycles
+from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, hold_cycles, walk_cycles
 from .robot import NOMINAL, RobotParams
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
@@ -170,12 +170,11 @@ class BioloidEnv(gym.Env):
         self.model = self._build_model(robot)
         self.clock = chain.GaitClock(self.gait.phase_cycles)
         self._fallen = self._crossed = False
-        registers = None
         self._steps = 0
-        for _ in range(self.gait.extra_settle_cycles):  # a longer settle (GaitTable.start)
-            registers = control_cycle(self.model, self.gait.stand_pose)
-        while self.clock.phase == 0:  # settle in the stand pose
-            registers = control_cycle(self.model, self.gait.stand_pose)
+        # settle in the stand pose (longer by GaitTable.start's extra cycles), however it goes
+        settle = self.gait.extra_settle_cycles + P.GAIT_SETTLE_CYCLES
+        registers = hold_cycles(self.model, self.gait.stand_pose, settle)
+        while self.clock.phase == 0:
             self.clock.tick()
         self._perceive(registers)
         return self._obs(), self._info()
@@ -240,9 +239,13 @@ class BioloidEnv(gym.Env):
             raise ValueError("action must be {'action': int 0..15, 'bias_cdeg': 7 floats}") from e
         if not 0 <= a < len(P.ACTIONS_NAMES):
             raise ValueError(f"action index must be within 0..{len(P.ACTIONS_NAMES) - 1}, got {a}")
-        if len(bias) != len(P.ELEMENTS_NAMES) or not all(math.isfinite(v) for v in bias):
+        try:
+            rounded = tuple(map(round, bias))   # half to even, as np.rint; refuses inf and nan
+        except (OverflowError, ValueError):
+            rounded = ()
+        if len(rounded) != len(P.ELEMENTS_NAMES):
             raise ValueError(f"bias_cdeg must be {len(P.ELEMENTS_NAMES)} finite numbers, got {raw!r}")
-        return a, tuple(round(v) for v in bias)  # half to even, as np.rint
+        return a, rounded
 
     def _perceive(self, registers) -> chain.Perception:
         forces, pitch, roll = registers

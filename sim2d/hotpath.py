@@ -81,10 +81,10 @@ class CHotPath:
         self.lib.sim2d_period(self.m)
         return self.registers()
 
-    def walk(self, cycles: int) -> int:
-        """Up to `cycles` periods (period k's noise from row k), stopping after a fall: the
-        periods run."""
-        return self.lib.sim2d_walk(self.m, cycles)
+    def walk(self, cycles: int, stop_at_fall: bool = True) -> int:
+        """Up to `cycles` periods (period k's noise from row k), stopping after a fall unless
+        told not to: the periods run."""
+        return self.lib.sim2d_walk(self.m, cycles, int(stop_at_fall))
 
     def registers(self):
         """(forces8_mN, pitch2_cdeg, roll2_cdeg) as of the last period."""

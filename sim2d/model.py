@@ -351,10 +351,14 @@ class BipedModel:
         self.lat = Plane("lateral", (0.0, -g * math.cos(slope)), robot, physics)
         self.terrain = T.Terrain(terrain, slope)
         self.goals = list(pose)
-        self.present_unmodelled = {i: float(pose[i]) for i in B.UNMODELLED_SERVOS}
+        self._present_unmodelled = {i: float(pose[i]) for i in B.UNMODELLED_SERVOS}
+        self._unmodelled_pending: list[list] = []     # [goals, periods] not yet moved
         self.cycles = 0
         self._build_sagittal(pose)
         self._build_lateral(pose)
+        # per servo, the planes' goal setters that move it (sagittal first)
+        self._servo_goal_setters = tuple(tuple(pl.set_servo_goal for pl in (self.sag, self.lat) if i in pl.servos)
+                                   for i in range(P.ROBOT_SERVO_COUNT))
         self._registers = None
         self._c = self._c_hot_path() if accelerated and hotpath.AVAILABLE else None
         # One control period of contact before anyone looks, so the foot boards serve a
@@ -479,13 +483,13 @@ class BipedModel:
         old, goals = self.goals, list(goals)
         if old == goals:
             return  # the virtual robot sends one goal set a cycle, the same for a whole phase
+        setters = self._servo_goal_setters
         for i, g in enumerate(goals):
             if g != old[i]:
                 if not 0 <= g <= 1023:
                     raise ValueError(f"goal position of servo {i + 1} out of 0..1023: {g}")
-                for plane in (self.sag, self.lat):
-                    if i in plane.servos:
-                        plane.set_servo_goal(i, g)
+                for set_goal in setters[i]:
+                    set_goal(i, g)
         self.goals = goals
 
     def step_control_period(self) -> None:
@@ -504,12 +508,14 @@ class BipedModel:
         self._move_unmodelled(1)
         self.cycles += 1
 
-    def walk_cycles(self, goals: list[int] | tuple[int, ...], cycles: int) -> tuple[tuple, int]:
+    def walk_cycles(self, goals: list[int] | tuple[int, ...], cycles: int,
+                    stop_at_fall: bool = True) -> tuple[tuple, int]:
         """control_cycle(self, goals) up to `cycles` times, stopping after the first cycle whose
-        registers show a fall: (registers, cycles run). The same run as those calls, bit for
-        bit, noise draws included; on the C path the whole loop is one call (an env step)."""
+        registers show a fall (unless stop_at_fall is False: a settle in the stand pose runs
+        its cycles whatever happens): (registers, cycles run). The same run as those calls,
+        bit for bit, noise draws included; on the C path the whole loop is one call."""
         if self._c is None:
-            return _walk_cycle_by_cycle(self, goals, cycles)
+            return _walk_cycle_by_cycle(self, goals, cycles, stop_at_fall)
         self.set_goals(goals)
         noisy = self._noise_scale_mN is not None
         if cycles > len(self._noise_z):
@@ -519,7 +525,7 @@ class BipedModel:
             bits = self.rng.bit_generator
             before = bits.state
             self.rng.standard_normal(out=self._noise_z[:cycles])
-        ran = self._c.walk(cycles)
+        ran = self._c.walk(cycles, stop_at_fall)
         if noisy and ran < cycles:   # a fall: leave the generator where `ran` periods leave it
             bits.state = before
             self.rng.standard_normal(out=self._noise_z[:ran])
@@ -531,16 +537,30 @@ class BipedModel:
 
     def _move_unmodelled(self, periods: int) -> None:
         """The unmodelled servos (no body in either plane) move toward their goals at the
-        AX-12's no-load speed, one step per control period."""
+        AX-12's no-load speed, one step per control period: noted here, moved when someone
+        reads them (present_unmodelled), since only the virtual robot's bus does. set_goals
+        replaces self.goals rather than changing it, so the noted list is the goals they had."""
+        pending = self._unmodelled_pending
+        if pending and pending[-1][0] is self.goals:
+            pending[-1][1] += periods
+        else:
+            pending.append([self.goals, periods])
+
+    @property
+    def present_unmodelled(self) -> dict[int, float]:
+        """Present position (counts, float) of each unmodelled servo."""
         step = _UNMODELLED_COUNTS_PER_PERIOD
-        pres, goals = self.present_unmodelled, self.goals
-        for i in B.UNMODELLED_SERVOS:
-            p, g = pres[i], goals[i]
-            for _ in range(periods):
-                if p == g:
-                    break
-                p = g if abs(g - p) <= step else (p + step if g > p else p - step)
-            pres[i] = p
+        pres = self._present_unmodelled
+        for goals, periods in self._unmodelled_pending:
+            for i in B.UNMODELLED_SERVOS:
+                p, g = pres[i], goals[i]
+                for _ in range(periods):
+                    if p == g:
+                        break
+                    p = g if abs(g - p) <= step else (p + step if g > p else p - step)
+                pres[i] = p
+        self._unmodelled_pending.clear()
+        return pres
 
     def _period_python(self) -> None:
         """Couple the lateral legs to the sagittal ones, step both planes, read them."""
@@ -665,11 +685,19 @@ def walk_cycles(model, goals: list[int] | tuple[int, ...], cycles: int) -> tuple
     return _walk_cycle_by_cycle(model, goals, cycles)
 
 
-def _walk_cycle_by_cycle(model, goals, cycles: int) -> tuple[tuple, int]:
+def hold_cycles(model, goals: list[int] | tuple[int, ...], cycles: int):
+    """control_cycle(model, goals) `cycles` times whatever the registers show (a settle in
+    the stand pose): the last cycle's registers. One C call on a BipedModel."""
+    if isinstance(model, BipedModel):
+        return model.walk_cycles(goals, cycles, stop_at_fall=False)[0]
+    return _walk_cycle_by_cycle(model, goals, cycles, stop_at_fall=False)[0]
+
+
+def _walk_cycle_by_cycle(model, goals, cycles: int, stop_at_fall: bool = True) -> tuple[tuple, int]:
     registers, ran = None, 0
     while ran < cycles:
         registers = control_cycle(model, goals)
         ran += 1
-        if fallen_by_registers(*registers):
+        if stop_at_fall and fallen_by_registers(*registers):
             break
     return registers, ran

@@ -102,13 +102,28 @@ def element_angles_cdeg(action: int, bias_mean_cdeg: Sequence[int]) -> list[int]
     return [d + b for d, b in zip(P.ACTIONS_DELTA_CDEG[action], bias_mean_cdeg)]
 
 
+# Per servo: its index, its non-zero element gains as (element, gain) pairs (most servos follow
+# one element or none), and its count limits. goal_positions runs on every gait phase of every
+# simulated walk, so it reads this rather than the 18 x 7 gain matrix.
+_SERVO_PLAN = tuple((j, tuple((e, g) for e, g in enumerate(gains) if g), low, high)
+                    for j, (gains, low, high) in enumerate(zip(P.SERVOS_ELEMENT_GAIN, P.SERVOS_MIN_COUNT,
+                                                               P.SERVOS_MAX_COUNT)))
+
+
 def goal_positions(pose: Sequence[int], theta_cdeg: Sequence[int]) -> list[int]:
     """Keyframe (or pose) plus the element angles mapped to 18 servos, clamped to limits."""
     goals = []
-    for j in range(P.ROBOT_SERVO_COUNT):
-        offset_cdeg = sum(g * t for g, t in zip(P.SERVOS_ELEMENT_GAIN[j], theta_cdeg))
-        counts = pose[j] + div_round(offset_cdeg * P.SERVOS_POSITION_COUNTS, P.SERVOS_POSITION_RANGE_CDEG)
-        goals.append(max(P.SERVOS_MIN_COUNT[j], min(P.SERVOS_MAX_COUNT[j], counts)))
+    counts_per_range, range_cdeg = P.SERVOS_POSITION_COUNTS, P.SERVOS_POSITION_RANGE_CDEG
+    for j, gains, low, high in _SERVO_PLAN:
+        counts = pose[j]
+        if gains:
+            offset_cdeg = 0
+            for e, g in gains:
+                offset_cdeg += g * theta_cdeg[e]
+            n = offset_cdeg * counts_per_range     # div_round(n, range_cdeg), inlined: the hot path
+            q = (2 * abs(n) + range_cdeg) // (2 * range_cdeg)
+            counts += q if n >= 0 else -q
+        goals.append(low if counts < low else (high if counts > high else counts))
     return goals
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
                                     Policy, checked_array, choose, q_update)
-from bipedq.learners.daq import DAQConfig, greedy_value, initial_q, with_prior_margin
+from bipedq.learners.daq import DAQConfig, greedy_row, greedy_value, initial_q, with_prior_margin
 
 
 @dataclass
@@ -98,7 +98,7 @@ class CAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = with_prior_margin(self.q[phase - 1, state], self.config)
+        row = greedy_row(self.q[phase - 1, state], self.config)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()

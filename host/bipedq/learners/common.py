@@ -129,22 +129,22 @@ def explore(rng: EpisodeDraws, episode: int, decay_T: float) -> bool:
     return rng.random() > greedy_probability(episode, decay_T)
 
 
-def greedy(q_row: np.ndarray, rng: EpisodeDraws | None) -> int:
+def greedy(q_row: np.ndarray | list[float], rng: EpisodeDraws | None) -> int:
     """argmax. While learning (rng given) ties are broken at random: a row the robot has not
     learned yet holds q_init in every entry, and reading that as "the lowest index is best"
     would hand an untrained learner one fixed action everywhere (on sim2d's flat ground
     E_short, which happens to walk). Without rng, ties go to the lowest index, as
     bipedq_core.chain.greedy_action and the firmware break them: the evaluated policy is the
     exported table's."""
-    if rng is None:
-        return int(q_row.argmax())      # the method: a third of np.argmax's call cost
-    values = q_row.tolist()
+    values = q_row if isinstance(q_row, list) else q_row.tolist()
     best = max(values)
+    if rng is None:
+        return values.index(best)       # the first best, as argmax
     ties = [i for i, v in enumerate(values) if v == best]
     return ties[0] if len(ties) == 1 else ties[int(rng.random() * len(ties))]
 
 
-def choose(q_row: np.ndarray, episode: int, decay_T: float, rng: EpisodeDraws,
+def choose(q_row: np.ndarray | list[float], episode: int, decay_T: float, rng: EpisodeDraws,
            greedy_only: bool = False) -> tuple[int, bool]:
     """The paper's policy over one Q row: (index, explored). Learning: a random index when
     explore() says so, else greedy with random ties. greedy_only (evaluating, as the firmware

@@ -12,7 +12,7 @@ import numpy as np
 
 from bipedq_core import task
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    Policy, checked_array, choose, q_update, row_max)
+                                    Policy, checked_array, choose, q_update)
 
 
 @dataclass
@@ -69,11 +69,24 @@ def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
     return q
 
 
+def greedy_row(q_row: np.ndarray, config: DAQConfig) -> list[float]:
+    """One Q row as the greedy choice reads it, as a list: with a prior margin the prior's
+    entry raised by it (with_prior_margin's figures; a list because a row of 16 is read
+    faster as one, on every step)."""
+    values = q_row.tolist()
+    if config.prior_margin != 0.0 and config.prior_action >= 0:
+        values[int(config.prior_action)] += config.prior_margin
+    return values
+
+
 def greedy_value(q_row: np.ndarray, config: DAQConfig) -> float:
     """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
     prior margin, that action's own Q, not the raised one)."""
-    raised = with_prior_margin(q_row, config)
-    return row_max(q_row) if raised is q_row else float(q_row[int(raised.argmax())])
+    values = q_row.tolist()
+    if config.prior_margin == 0.0 or config.prior_action < 0:
+        return max(values)
+    raised = greedy_row(q_row, config)
+    return values[raised.index(max(raised))]      # the first best, as argmax
 
 
 class DAQ:
@@ -86,7 +99,7 @@ class DAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = with_prior_margin(self.q[phase - 1, state], self.config)
+        row = greedy_row(self.q[phase - 1, state], self.config)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
