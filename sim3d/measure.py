@@ -35,11 +35,27 @@ def constant(terrain: str = "flat", phases: int = 300) -> None:
               f"heading {r['heading_deg']:+6.0f} deg  ({end})", flush=True)
 
 
-if __name__ == "__main__":
-    args = sys.argv[1:] or ["speed"]
-    if args[0] == "speed":
-        speed(tuple(args[1:]) or ("flat",))
-    elif args[0] == "constant":
-        constant(args[1] if len(args) > 1 else "flat", int(args[2]) if len(args) > 2 else 300)
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    from sim2d.terrain import TERRAINS
+    ap = argparse.ArgumentParser(prog="python -m sim3d.measure", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what")
+    sp = sub.add_parser("speed", help="us per 10 ms control period, and x real time")
+    sp.add_argument("terrains", nargs="*", choices=TERRAINS, default=["flat"], metavar="TERRAIN",
+                    help=f"one or more of {', '.join(TERRAINS)} (default flat)")
+    cp = sub.add_parser("constant", help="the 16 paradigm actions held constant")
+    cp.add_argument("terrain", nargs="?", choices=TERRAINS, default="flat", metavar="TERRAIN",
+                    help=f"one of {', '.join(TERRAINS)} (default flat)")
+    cp.add_argument("phases", nargs="?", type=int, default=300, help="gait phases per walk (default 300)")
+    args = ap.parse_args(argv)
+    if args.what == "constant":
+        if args.phases < 1:
+            ap.error(f"phases must be at least 1, not {args.phases}")
+        constant(args.terrain, args.phases)
     else:
-        sys.exit(__doc__)
+        speed(tuple(getattr(args, "terrains", None) or ("flat",)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
