@@ -10,6 +10,7 @@ import pytest
 from cobs import cobs as reference_cobs
 
 from bipedq_core import chain
+from bipedq_core import profile as P
 from bipedq_core import messages as M
 from bipedq.link import framing as F
 from bipedq.paths import VECTORS
@@ -154,6 +155,22 @@ def test_goal_vector(v):
     theta = chain.element_angles_cdeg(v["action"], v["bias_mean_cdeg"])
     assert theta == v["theta_cdeg"]
     assert chain.goal_positions(v["pose"], theta) == v["goals"]
+
+
+def test_goal_positions_is_the_gain_matrix_formula_on_random_poses_and_angles():
+    """goal_positions reads only each servo's non-zero gains: the same counts as the profile's
+    formula, pose + round(sum over all 7 elements of gain x theta, in counts), clamped."""
+    import random
+    rng = random.Random(13)
+    for _ in range(3000):
+        pose = [rng.randint(0, 1023) for _ in range(P.ROBOT_SERVO_COUNT)]
+        theta = [rng.randint(-20000, 20000) for _ in range(len(P.ELEMENTS_NAMES))]
+        expected = []
+        for j in range(P.ROBOT_SERVO_COUNT):
+            offset_cdeg = sum(g * t for g, t in zip(P.SERVOS_ELEMENT_GAIN[j], theta))
+            counts = pose[j] + chain.div_round(offset_cdeg * P.SERVOS_POSITION_COUNTS, P.SERVOS_POSITION_RANGE_CDEG)
+            expected.append(max(P.SERVOS_MIN_COUNT[j], min(P.SERVOS_MAX_COUNT[j], counts)))
+        assert chain.goal_positions(pose, theta) == expected
 
 
 def test_policy_vectors_include_ties_and_clamping():

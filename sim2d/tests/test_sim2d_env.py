@@ -142,6 +142,13 @@ def test_bad_actions_are_refused_clearly():
         env.step({"action": 16, "bias_cdeg": ZERO_BIAS})
     with pytest.raises(ValueError, match="bias_cdeg"):
         env.step({"action": 1, "bias_cdeg": np.zeros(3)})
+    for bad in (np.inf, -np.inf, np.nan):
+        bias = np.zeros(7)
+        bias[3] = bad
+        with pytest.raises(ValueError, match="7 finite numbers"):
+            env.step({"action": 1, "bias_cdeg": bias})
+    _, _, _, _, info = env.step({"action": 1, "bias_cdeg": [0.5, 1.5, -0.5, -2.5, 2.4, 0, 0]})
+    assert not info["fallen"]       # a refused action changed nothing: the episode goes on
 
 
 def test_rgb_array_draws_both_planes():

@@ -117,3 +117,45 @@ def test_a_phase_walked_in_one_call_is_the_cycle_by_cycle_run_noise_and_fall_inc
     registers, ran = runs[0][-1][:2]
     assert M.fallen_by_registers(*registers) and ran < max(P.GAIT_PHASE_CYCLES), \
         "the walk should end in a fall before its phase's last cycle"
+
+
+@pytest.mark.parametrize("accelerated", [True, False] if hotpath.AVAILABLE else [False])
+def test_holding_a_pose_runs_every_cycle_through_a_fall_as_control_cycle_does(accelerated):
+    # the env's settle (hold_cycles): no stop at a fall, the same cycles, noise and registers
+    robot = (NOMINAL.replace("sensors.noise_mN", [20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0])
+             .replace("torso.mass_kg", NOMINAL.torso.mass_kg * 1.3))
+    runs = []
+    for one_call in (True, False):
+        model = BipedModel("flat", robot=robot, rng=np.random.default_rng(7), accelerated=accelerated)
+        registers = _phases(model, action=7, one_call=True)[-1][0]
+        assert M.fallen_by_registers(*registers), "the walk should end in a fall"
+        held_from = model.cycles
+        if one_call:
+            registers = M.hold_cycles(model, P.GAIT_STAND_POSE, 40)
+        else:
+            for _ in range(40):
+                registers = control_cycle(model, P.GAIT_STAND_POSE)
+        assert model.cycles == held_from + 40
+        runs.append((registers, model.present_positions(), model.rng.bit_generator.state["state"],
+                     model.distance_m))
+    assert runs[0] == runs[1]
+
+
+def test_the_unmodelled_servos_move_at_no_load_speed_however_seldom_they_are_read():
+    # they are moved when read: walking 20 phases unread ends where moving them every period does
+    from bipedq_core import chain
+    model = BipedModel("flat")
+    present = {i: float(P.GAIT_STAND_POSE[i]) for i in B.UNMODELLED_SERVOS}
+    step = M._UNMODELLED_COUNTS_PER_PERIOD
+    phase = 1
+    for k in range(20):
+        goals = chain.goal_positions(P.GAIT_KEYFRAMES[phase - 1], chain.element_angles_cdeg(k % 16, [0] * 7))
+        _, ran = model.walk_cycles(goals, P.GAIT_PHASE_CYCLES[phase - 1])
+        for _ in range(ran):          # the AX-12's no-load speed, one period at a time
+            for i in present:
+                p, g = present[i], goals[i]
+                present[i] = g if abs(g - p) <= step else (p + step if g > p else p - step)
+        phase = 2 if phase == 7 else phase + 1
+    assert model.present_unmodelled == present
+    positions = model.present_positions()
+    assert [positions[i] for i in sorted(present)] == [int(round(present[i])) for i in sorted(present)]
