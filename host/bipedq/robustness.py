@@ -28,12 +28,14 @@ HELD_OUT_SEED = 0
 
 @dataclass
 class Walks:
-    """One policy on a list of robots."""
+    """One policy on a list of robots. crossing: the seesaw, whose task is to cross the board:
+    a robot still on it after max_steps phases has not done it."""
     name: str
     max_steps: int
     steps: list[int] = field(default_factory=list)
     distance_m: list[float] = field(default_factory=list)
     crossed: list[bool] = field(default_factory=list)
+    crossing: bool = False
 
     @property
     def count(self) -> int:
@@ -41,8 +43,10 @@ class Walks:
 
     @property
     def full(self) -> int:
-        """Robots that walked the whole episode (or crossed the seesaw)."""
-        return sum(1 for s, c in zip(self.steps, self.crossed) if c or s >= self.max_steps)
+        """Robots that did the task: walked the whole episode, or on the seesaw crossed it."""
+        if self.crossing:
+            return sum(self.crossed)
+        return sum(1 for s in self.steps if s >= self.max_steps)
 
     @property
     def full_share(self) -> float:
@@ -63,7 +67,8 @@ class Walks:
 
     def line(self) -> str:
         s = self.distance_summary()
-        return (f"{self.name:<22} full episode {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
+        task = "crossed the board" if self.crossing else "full episode"
+        return (f"{self.name:<22} {task} {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
                 f"distance mean {s['mean']:.2f} m (p10 {s['p10']:.2f}, median {s['median']:.2f}, "
                 f"p90 {s['p90']:.2f})")
 
@@ -71,7 +76,7 @@ class Walks:
 def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, env=None,
                 sim: str = "sim2d") -> Walks:
     env = env or common.make_env(terrain, sim=sim)
-    out = Walks(name, max_steps)
+    out = Walks(name, max_steps, crossing=terrain == "seesaw")
     for robot in robots:
         out.add(walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot))
     return out
@@ -246,15 +251,16 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
-    table_walks = Walks("table", max_steps)
-    base_walks = Walks(f"constant action {action}", max_steps)
-    family_walks = Walks(f"constant action {family_action}", max_steps)
+    crossing = terrain == "seesaw"
+    table_walks = Walks("table", max_steps, crossing=crossing)
+    base_walks = Walks(f"constant action {action}", max_steps, crossing=crossing)
+    family_walks = Walks(f"constant action {family_action}", max_steps, crossing=crossing)
     policies = [(table_policy(table), table_walks), (constant_policy(action), base_walks),
                 (constant_policy(family_action), family_walks)]
     start_walks = None
     if start_gait is not None:
         a, bias = start_gait
-        start_walks = Walks(f"action {a} + bias", max_steps)
+        start_walks = Walks(f"action {a} + bias", max_steps, crossing=crossing)
         policies.append((constant_policy(a, bias), start_walks))
     for robot in robots:        # one robot at a time, every policy: a progress bar means robots
         for policy, out in policies:

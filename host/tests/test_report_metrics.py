@@ -140,10 +140,13 @@ def test_compare_refuses_walks_on_different_robots():
         metrics.compare(_walks("t", 1, count=10), _walks("b", 1, count=9))
 
 
-def test_a_seesaw_crossing_counts_as_full_in_the_comparison():
-    crossing = Walks("t", 100, [70, 70, 10], [1.0, 1.0, 0.1], [True, True, False])
-    c = metrics.compare(crossing, Walks("b", 100, [10, 10, 10], [0.1] * 3, [False] * 3))
-    assert c.table_full == 2 and c.beats
+def test_on_the_seesaw_only_a_crossing_is_full_not_100_phases_on_the_board():
+    crossing = Walks("t", 100, [70, 70, 10], [1.0, 1.0, 0.1], [True, True, False], crossing=True)
+    marking_time = Walks("b", 100, [100, 100, 100], [0.3] * 3, [False] * 3, crossing=True)
+    c = metrics.compare(crossing, marking_time)
+    assert (c.table_full, c.baseline_full) == (2, 0) and c.beats
+    # off the seesaw the same walks are judged by their phases
+    assert Walks("b", 100, [100, 100, 100], [0.3] * 3, [False] * 3).full == 3
 
 
 def test_robustness_verdict_yes_partly_no_and_says_what_failed():
@@ -190,3 +193,22 @@ def test_the_markdown_section_puts_the_baseline_beside_the_table():
     assert "| flat_caq | 0 | 5 | 300 phases, 3.00 m | 300 phases, 2.50 m | 6/10 (60%) | 2/10 (20%) | 1.50 m | 1.00 m |" in text
     assert "- **seesaw_ktl**: yes" in text
     assert "| servos.offset_counts | -3 (each) | 300, 300 | 300 | 3 (each) | 8, 8 | 9 |" in text
+
+
+@pytest.mark.parametrize("terrain, table_full", [("seesaw", 1), ("flat", 2)])
+def test_a_kept_robustness_file_is_judged_by_its_terrain_task(tmp_path, terrain, table_full):
+    # robustness-FAMILY.json keeps each robot's phases and crossing; reading it back, a seesaw
+    # walk is full only if it crossed, any other terrain's when it walked every phase
+    import json
+    from bipedq.report.runs import load_robustness
+    walk = {"steps": 100, "distance_m": 0.5, "fallen": False, "crossed": False}
+    walks = {"name": "t", "max_steps": 100, "steps": [100, 80, 100], "distance_m": [0.5, 0.7, 0.4],
+             "crossed": [False, True, False] if terrain == "seesaw" else [False] * 3}
+    path = tmp_path / "robustness-bioloid.json"
+    path.write_text(json.dumps({"key": {"terrain": terrain, "family": "bioloid", "seed": 0},
+                                "constant_action": 12, "family_action": 14,
+                                "nominal": {"table": walk, "baseline": walk},
+                                "held_out": {"table": walks, "baseline": walks, "family_baseline": walks},
+                                "one_at_a_time": []}))
+    held = load_robustness(path).held
+    assert held.table.full == held.baseline.full == held.family_baseline.full == table_full
