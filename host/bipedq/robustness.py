@@ -26,6 +26,11 @@ from bipedq.learners.caq import CAQConfig
 HELD_OUT_SEED = 0
 
 
+def crossing_task(terrain: str) -> bool:
+    """True where the task is to cross (the seesaw's board), not to walk every phase."""
+    return terrain == "seesaw"
+
+
 @dataclass
 class Walks:
     """One policy on a list of robots. crossing: the seesaw, whose task is to cross the board:
@@ -76,7 +81,7 @@ class Walks:
 def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, env=None,
                 sim: str = "sim2d") -> Walks:
     env = env or common.make_env(terrain, sim=sim)
-    out = Walks(name, max_steps, crossing=terrain == "seesaw")
+    out = Walks(name, max_steps, crossing=crossing_task(terrain))
     for robot in robots:
         out.add(walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot))
     return out
@@ -251,7 +256,7 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
-    crossing = terrain == "seesaw"
+    crossing = crossing_task(terrain)
     table_walks = Walks("table", max_steps, crossing=crossing)
     base_walks = Walks(f"constant action {action}", max_steps, crossing=crossing)
     family_walks = Walks(f"constant action {family_action}", max_steps, crossing=crossing)
@@ -276,6 +281,8 @@ class OneAtATime:
     value: object
     table_steps: int
     baseline_steps: int
+    table_crossed: bool = False      # the seesaw's task: crossing ends the episode early
+    baseline_crossed: bool = False
 
 
 def one_at_a_time(table, terrain: str, family, max_steps: int | None = None,
@@ -289,5 +296,5 @@ def one_at_a_time(table, terrain: str, family, max_steps: int | None = None,
     for r, end, robot in family.extremes():
         t = walk(table_policy(table), env, terrain, 0, max_steps, robot=robot)
         b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
-        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b.steps))
+        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b.steps, t.crossed, b.crossed))
     return action, rows

@@ -184,6 +184,22 @@ def test_sweep_rows_put_both_ends_and_every_seed_on_one_row():
     assert metrics.sweep_full(rows, 300, 2) == ([2, 2], 2)
 
 
+def test_on_the_seesaw_the_sweep_counts_and_marks_crossings_not_phases():
+    # a crossing ends the episode early (79 phases), a robot marking time walks all 100
+    sweep = [OneAtATime("torso.mass_kg", "low", 0.9, 79, 100, table_crossed=True),
+             OneAtATime("torso.mass_kg", "high", 1.1, 100, 60, baseline_crossed=True)]
+    rows = metrics.sweep_rows([sweep])
+    assert metrics.sweep_full(rows, 100, 1, crossing=True) == ([1], 1)
+    assert metrics.sweep_full(rows, 100, 1) == ([1], 1)        # by phases: the other two walks
+    seesaw = _table_robustness(6, 2, 1.5, 1.0, "seesaw")
+    seesaw.sweep[:] = sweep
+    data = _all_robustness()
+    data["seesaw_ktl"] = [seesaw, seesaw]
+    text = "\n".join(markdown.robustness_lines(metrics.compute(_data(robustness=data)).robustness))
+    assert "| torso.mass_kg | 0.9 | 79c, 79c | 100 | 1.1 | 100, 100 | 60c |" in text
+    assert "Crossed at 1, 1 of 2 ends (table, per seed), 1 (constant gait)." in text
+
+
 def test_the_markdown_section_puts_the_baseline_beside_the_table():
     r = metrics.compute(_data(robustness=_all_robustness()))
     text = "\n".join(markdown.robustness_lines(r.robustness))

@@ -63,6 +63,15 @@ def _value(v) -> str:
     return str(v) if isinstance(v, (int, np.integer)) else f"{v:.4g}"
 
 
+def _cell(steps: int, crossed: bool) -> str:
+    """One sweep walk: its phases, 'c' after them where it crossed the seesaw."""
+    return f"{steps}c" if crossed else str(steps)
+
+
+def _cells(steps: list[int], crossed: list[bool]) -> str:
+    return ", ".join(_cell(s, c) for s, c in zip(steps, crossed))
+
+
 def robustness_lines(rob: RobustnessResults) -> list[str]:
     """The section 'Robustness: robots that are not the model'."""
     from bipedq.robustness import BEST_FAMILY_CONSTANT_ROBOTS, FAMILY_PRIOR_MARGIN
@@ -114,14 +123,14 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
                   "| parameter | low | table | constant | high | table | constant |",
                   "|---|---|---|---|---|---|---|"]
         for r in rows:
-            lines.append(f"| {r.path} | {_value(r.low)} | {', '.join(map(str, r.table_low))} | {r.baseline_low} "
-                         f"| {_value(r.high)} | {', '.join(map(str, r.table_high))} | {r.baseline_high} |")
+            lines.append(f"| {r.path} | {_value(r.low)} | {_cells(r.table_low, r.table_low_crossed)} "
+                         f"| {_cell(r.baseline_low, r.baseline_low_crossed)} | {_value(r.high)} "
+                         f"| {_cells(r.table_high, r.table_high_crossed)} | {_cell(r.baseline_high, r.baseline_high_crossed)} |")
+        ends = f"{', '.join(map(str, table_full))} of {2 * len(rows)} ends (table, per seed), {base_full} (constant gait)"
         if TABLE_RUNS[n] == "seesaw":
-            lines += ["", "On the seesaw a crossing ends the episode early, so phases walked do not "
-                      "tell a crossing from a fall here; the held-out table above counts crossings.", ""]
+            lines += ["", f"c: crossed the board, which ends the episode before 100 phases. Crossed at {ends}.", ""]
         else:
-            lines += ["", f"Full episode at {', '.join(map(str, table_full))} of {2 * len(rows)} ends "
-                      f"(table, per seed), {base_full} (constant gait).", ""]
+            lines += ["", f"Full episode at {ends}.", ""]
     return lines
 
 

@@ -2,9 +2,11 @@
 no simulator, no files. compute() returns them all as a Results."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from bipedq.robustness import crossing_task
 
 from .runs import TABLE_RUNS, RunData
 
@@ -127,7 +129,8 @@ def robustness_verdict(experiment: str, comparisons: list[Comparison]) -> Robust
 @dataclass
 class SweepRow:
     """One range of the family at its two ends: phases walked by each seed's table and by the
-    constant gait (the same action for every seed of a terrain)."""
+    constant gait (the same action for every seed of a terrain), and whether each crossed
+    (the seesaw)."""
     path: str
     low: object
     high: object
@@ -135,6 +138,10 @@ class SweepRow:
     table_high: list[int]
     baseline_low: int
     baseline_high: int
+    table_low_crossed: list[bool] = field(default_factory=list)
+    table_high_crossed: list[bool] = field(default_factory=list)
+    baseline_low_crossed: bool = False
+    baseline_high_crossed: bool = False
 
 
 def sweep_rows(sweeps: list[list]) -> list[SweepRow]:
@@ -144,17 +151,23 @@ def sweep_rows(sweeps: list[list]) -> list[SweepRow]:
         for r in per_seed:
             row = rows.setdefault(r.path, SweepRow(r.path, None, None, [], [], 0, 0))
             if r.end == "low":
-                row.low, row.baseline_low = r.value, r.baseline_steps
+                row.low, row.baseline_low, row.baseline_low_crossed = r.value, r.baseline_steps, r.baseline_crossed
                 row.table_low.append(r.table_steps)
+                row.table_low_crossed.append(r.table_crossed)
             else:
-                row.high, row.baseline_high = r.value, r.baseline_steps
+                row.high, row.baseline_high, row.baseline_high_crossed = r.value, r.baseline_steps, r.baseline_crossed
                 row.table_high.append(r.table_steps)
+                row.table_high_crossed.append(r.table_crossed)
     return list(rows.values())
 
 
-def sweep_full(rows: list[SweepRow], max_steps: int, seeds: int) -> tuple[list[int], int]:
-    """(per seed: range ends at which the table walks max_steps, the same for the constant gait).
-    Phases only: on the seesaw a crossing ends the episode before max_steps and is not counted."""
+def sweep_full(rows: list[SweepRow], max_steps: int, seeds: int, crossing: bool = False) -> tuple[list[int], int]:
+    """(per seed: range ends at which the table did the task, the same for the constant gait):
+    walked max_steps phases, or with `crossing` (the seesaw) crossed the board, which ends the
+    episode before max_steps."""
+    if crossing:
+        table = [sum(r.table_low_crossed[k] + r.table_high_crossed[k] for r in rows) for k in range(seeds)]
+        return table, sum(r.baseline_low_crossed + r.baseline_high_crossed for r in rows)
     table = [sum((r.table_low[k] >= max_steps) + (r.table_high[k] >= max_steps) for r in rows)
              for k in range(seeds)]
     base = sum((r.baseline_low >= max_steps) + (r.baseline_high >= max_steps) for r in rows)
@@ -189,7 +202,8 @@ def robustness_results(data: RunData) -> RobustnessResults | None:
         first.family, first.table.count, first.seed, data.schedule.robots, data.robustness, comps,
         {n: robustness_verdict(n, c) for n, c in comps.items()},
         family, {n: robustness_verdict(n, c) for n, c in family.items()}, sweeps,
-        {n: sweep_full(rows, max_steps[n], len(data.robustness[n])) for n, rows in sweeps.items()},
+        {n: sweep_full(rows, max_steps[n], len(data.robustness[n]), crossing_task(TABLE_RUNS[n]))
+         for n, rows in sweeps.items()},
         max_steps)
 
 

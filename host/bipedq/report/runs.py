@@ -30,8 +30,8 @@ KTL_EPISODES = 100
 ROBUSTNESS_ROBOTS = 50
 ROBUSTNESS_FAMILY = "bioloid"
 ROBUSTNESS_SEED = 0
-ROBUSTNESS_VERSION = 3      # bump when what robustness-FAMILY.json holds changes (3: the seesaw's
-                            # family constant chosen by crossings, not by crossings or 100 phases)
+ROBUSTNESS_VERSION = 4      # bump when what robustness-FAMILY.json holds changes (4: the seesaw's
+                            # family constant chosen by crossings, one_at_a_time's crossings kept)
 
 
 @dataclass(frozen=True)
@@ -215,7 +215,8 @@ def load_robustness(path: Path) -> TableRobustness:
     from bipedq import robustness
     d = json.loads(Path(path).read_text())
     key = d["key"]
-    walks = {k: robustness.Walks(**v, crossing=key["terrain"] == "seesaw") for k, v in d["held_out"].items()}
+    crossing = robustness.crossing_task(key["terrain"])
+    walks = {k: robustness.Walks(**v, crossing=crossing) for k, v in d["held_out"].items()}
     held = robustness.Robustness(key["terrain"], key["family"], key["seed"], d["constant_action"],
                                  walks["table"], walks["baseline"], d["family_action"],
                                  walks["family_baseline"])
