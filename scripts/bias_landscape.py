@@ -25,15 +25,13 @@ from bipedq.learners.caq import CAQConfig
 from bipedq_core import profile as P
 
 
-def trimmed_learner(run: Path, trim_cdeg):
-    """The run's policy (as --init loads it) with `trim_cdeg` added to every bias mean."""
+def run_learner(run: Path):
+    """The run's policy, as --init loads it: a CAQ learner."""
     meta, _ = trainer.read_checkpoint(run / "checkpoint.npz")
     learner = trainer.make_learner(trainer.RunConfig(**meta["config"]))
     trainer.init_learner(learner, run)
     if not hasattr(learner, "bias_mean_cdeg"):
         raise SystemExit(f"{run}: not a CAQ run; a trim is a bias mean")
-    limit = learner.config.bm_limit_cdeg
-    np.clip(learner.bias_mean_cdeg + np.asarray(trim_cdeg), -limit, limit, out=learner.bias_mean_cdeg)
     return learner
 
 
@@ -52,14 +50,18 @@ def main() -> int:
     sim = "sim3d" if args.sim3d else "sim2d"
     robot = None if args.sim3d else common.load_robot_family("bioloid").held_out(args.robot + 1, 0)[args.robot]
     env = common.make_env("flat", sim=sim)
-    limit = CAQConfig.bm_limit_cdeg
+    learner = run_learner(args.run) if args.run else None
+    limit = learner.config.bm_limit_cdeg if learner else CAQConfig.bm_limit_cdeg
+    untrimmed = learner.bias_mean_cdeg.copy() if learner else None
 
     def walked(trim):
-        if args.constant is not None:
-            trim = np.clip(trim, -limit, limit)
-            r = walk(constant_policy(args.constant, trim), env, "flat", 0, args.phases, robot=robot)
+        """One greedy walk with `trim` added to every bias mean (clipped, as CAQ's Bm is)."""
+        if learner is None:
+            r = walk(constant_policy(args.constant, np.clip(trim, -limit, limit)), env, "flat", 0,
+                     args.phases, robot=robot)
         else:
-            r = common.evaluate_greedy(env, trimmed_learner(args.run, trim), 0, 0, args.phases, robot=robot)
+            np.clip(untrimmed + trim, -limit, limit, out=learner.bias_mean_cdeg)
+            r = common.evaluate_greedy(env, learner, 0, 0, args.phases, robot=robot)
         return f"{r.steps:3d} phases {r.distance_m:6.2f} m"
 
     print(f"{args.run or P.ACTIONS_NAMES[args.constant]} on {'sim3d' if args.sim3d else f'held-out robot {args.robot}'}")

@@ -23,7 +23,7 @@ def main() -> int:
     args = ap.parse_args()
     from bipedq.evaluate import walk
     from bipedq.learners import common
-    from bipedq.learners.ktl import Experience, load_experience
+    from bipedq.learners.ktl import Experience, fixed_switch, load_experience
     from bipedq_core import profile as P
     names = ["flat", "uphill", "downhill", "SE_short", "S_short"]
     policies = [load_experience(args.runs / f"{e}_caq" / f"seed{args.seed}") for e in names[:3]]
@@ -33,11 +33,8 @@ def main() -> int:
     env = common.make_env("seesaw")
     print(f"rising / level / falling: crossings of {args.count} selection, {args.count} held-out robots")
     for switch in itertools.product(range(len(policies)), repeat=common.STAGES):
-        def policy(obs, switch=switch):
-            chosen = policies[switch[int(obs["stage"])]]
-            return 0, chosen.env_action(int(obs["phase"]), int(obs["state"]))
-        crossings = [sum(walk(policy, env, "seesaw", 0, common.EPISODE_STEPS["seesaw"], robot=r).crossed
-                         for r in rs) for rs in robots.values()]
+        policy = fixed_switch(policies, switch)
+        crossings = [sum(walk(policy, env, "seesaw", 0, robot=r).crossed for r in rs) for rs in robots.values()]
         print(f"{'/'.join(names[i] for i in switch):32s} {crossings[0]:3d} {crossings[1]:3d}", flush=True)
     return 0
 

@@ -505,7 +505,7 @@ class BipedModel:
             self._period_python()
             self._registers = self._registers_python(
                 (self._noise_scale_mN * self._noise_z[0]).tolist() if noisy else None)
-        self._move_unmodelled(1)
+        self._note_unmodelled_periods(1)
         self.cycles += 1
 
     def walk_cycles(self, goals: list[int] | tuple[int, ...], cycles: int,
@@ -531,11 +531,11 @@ class BipedModel:
             self.rng.standard_normal(out=self._noise_z[:ran])
         self._registers = self._c.registers()
         self.sag._state = self.lat._state = None
-        self._move_unmodelled(ran)
+        self._note_unmodelled_periods(ran)
         self.cycles += ran
         return self._registers, ran
 
-    def _move_unmodelled(self, periods: int) -> None:
+    def _note_unmodelled_periods(self, periods: int) -> None:
         """The unmodelled servos (no body in either plane) move toward their goals at the
         AX-12's no-load speed, one step per control period: noted here, moved when someone
         reads them (present_unmodelled), since only the virtual robot's bus does. set_goals

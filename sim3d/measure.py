@@ -5,10 +5,12 @@
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
 from bipedq_core import profile as P
+from sim2d.terrain import TERRAINS
 
 from .model import CONTROL_PERIOD_S, periods_per_second, walk_constant
 
@@ -36,9 +38,8 @@ def constant(terrain: str = "flat", phases: int = 300) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-    from sim2d.terrain import TERRAINS
     ap = argparse.ArgumentParser(prog="python -m sim3d.measure", description=__doc__.splitlines()[0])
+    ap.set_defaults(what="speed", terrains=["flat"])     # no subcommand: speed on flat ground
     sub = ap.add_subparsers(dest="what")
     sp = sub.add_parser("speed", help="us per 10 ms control period, and x real time")
     sp.add_argument("terrains", nargs="*", choices=TERRAINS, default=["flat"], metavar="TERRAIN",
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"phases must be at least 1, not {args.phases}")
         constant(args.terrain, args.phases)
     else:
-        speed(tuple(getattr(args, "terrains", None) or ("flat",)))
+        speed(tuple(args.terrains))
     return 0
 
 

@@ -20,15 +20,11 @@ import numpy as np
 
 from bipedq.evaluate import constant_policy, table_policy, walk
 from bipedq_core import profile as P
+from bipedq_core import task
 from bipedq.learners import common
 from bipedq.learners.caq import CAQConfig
 
 HELD_OUT_SEED = 0
-
-
-def crossing_task(terrain: str) -> bool:
-    """True where the task is to cross (the seesaw's board), not to walk every phase."""
-    return terrain == "seesaw"
 
 
 @dataclass
@@ -72,8 +68,8 @@ class Walks:
 
     def line(self) -> str:
         s = self.distance_summary()
-        task = "crossed the board" if self.crossing else "full episode"
-        return (f"{self.name:<22} {task} {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
+        did = "crossed the board" if self.crossing else "full episode"
+        return (f"{self.name:<22} {did} {self.full:>3}/{self.count} ({100 * self.full_share:5.1f}%), "
                 f"distance mean {s['mean']:.2f} m (p10 {s['p10']:.2f}, median {s['median']:.2f}, "
                 f"p90 {s['p90']:.2f})")
 
@@ -81,7 +77,7 @@ class Walks:
 def walk_robots(policy, name: str, terrain: str, robots: list, max_steps: int, env=None,
                 sim: str = "sim2d") -> Walks:
     env = env or common.make_env(terrain, sim=sim)
-    out = Walks(name, max_steps, crossing=crossing_task(terrain))
+    out = Walks(name, max_steps, crossing=task.crossing_task(terrain))
     for robot in robots:
         out.add(walk(policy, env, terrain, seed=0, max_steps=max_steps, robot=robot))
     return out
@@ -256,7 +252,7 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
     robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
-    crossing = crossing_task(terrain)
+    crossing = task.crossing_task(terrain)
     table_walks = Walks("table", max_steps, crossing=crossing)
     base_walks = Walks(f"constant action {action}", max_steps, crossing=crossing)
     family_walks = Walks(f"constant action {family_action}", max_steps, crossing=crossing)

@@ -120,9 +120,7 @@ def goal_positions(pose: Sequence[int], theta_cdeg: Sequence[int]) -> list[int]:
             offset_cdeg = 0
             for e, g in gains:
                 offset_cdeg += g * theta_cdeg[e]
-            n = offset_cdeg * counts_per_range     # div_round(n, range_cdeg), inlined: the hot path
-            q = (2 * abs(n) + range_cdeg) // (2 * range_cdeg)
-            counts += q if n >= 0 else -q
+            counts += div_round(offset_cdeg * counts_per_range, range_cdeg)
         goals.append(low if counts < low else (high if counts > high else counts))
     return goals
 

@@ -18,6 +18,13 @@ REWARD_LAMBDA = 0.1
 # loop both read it.
 EPISODE_STEPS = {"flat": 300, "uphill": 100, "downhill": 100, "seesaw": 100}
 
+
+def crossing_task(terrain: str) -> bool:
+    """True where the task is to cross (the seesaw's board, to its far end), not to walk every
+    phase: such an episode ends when it crosses, and a walk still on the board at the phase
+    limit has not done the task."""
+    return terrain == "seesaw"
+
 # The paper trains 2500 episodes. It gives no T for its exploration rule eps = 1/(1+e^(-E/T));
 # ours is 300 over the full 2500 (bipedq.learners.daq.DAQConfig.decay_T has why).
 PAPER_EPISODES = 2500

@@ -58,11 +58,16 @@ def initial_q(config: DAQConfig) -> np.ndarray:
     return q
 
 
+def has_prior_margin(config: DAQConfig) -> bool:
+    """A prior action whose Q the greedy choice raises by a margin (DAQConfig.prior_margin)."""
+    return config.prior_margin != 0.0 and config.prior_action >= 0
+
+
 def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
     """The Q values the greedy choice reads, a row or the whole table (the exported one, so the
     firmware's argmax is the same choice): q itself, or with a prior margin a copy whose prior
     entries are raised by it (the prior wins unless beaten by more than the margin)."""
-    if config.prior_margin == 0.0 or config.prior_action < 0:
+    if not has_prior_margin(config):
         return q
     q = q.copy()
     q[..., int(config.prior_action)] += config.prior_margin
@@ -74,7 +79,7 @@ def greedy_row(q_row: np.ndarray, config: DAQConfig) -> list[float]:
     entry raised by it (with_prior_margin's figures; a list because a row of 16 is read
     faster as one, on every step)."""
     values = q_row.tolist()
-    if config.prior_margin != 0.0 and config.prior_action >= 0:
+    if has_prior_margin(config):
         values[int(config.prior_action)] += config.prior_margin
     return values
 
@@ -83,7 +88,7 @@ def greedy_value(q_row: np.ndarray, config: DAQConfig) -> float:
     """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
     prior margin, that action's own Q, not the raised one)."""
     values = q_row.tolist()
-    if config.prior_margin == 0.0 or config.prior_action < 0:
+    if not has_prior_margin(config):
         return max(values)
     raised = greedy_row(q_row, config)
     return values[raised.index(max(raised))]      # the first best, as argmax

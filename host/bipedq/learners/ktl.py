@@ -84,6 +84,15 @@ class Experience:
         return {"action": a, "bias_cdeg": self.bias_mean_cdeg[phase - 1, a].astype(float)}
 
 
+def fixed_switch(experiences: list[Experience], switch: tuple[int, ...]):
+    """The policy of a KTL table that always picks experience switch[stage] (what any KTL
+    table's greedy choice is), for bipedq.evaluate.walk: obs -> (experience, env action)."""
+    def policy(obs):
+        e = switch[int(obs["stage"])]
+        return e, experiences[e].env_action(int(obs["phase"]), int(obs["state"]))
+    return policy
+
+
 def load_experience(directory: str | Path) -> Experience:
     """Read DIR/table.bin (what `bipedq train` wrote) as one experience; clear errors if it is
     missing, corrupt, from another profile, or itself a KTL table."""

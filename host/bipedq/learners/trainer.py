@@ -496,7 +496,7 @@ class SelectionJudge:
         (a Candidate.key(); None: walk every one)."""
         n, results = len(self.robots), {}
         crossed = steps_sum = 0
-        crossings_left = cfg.terrain == "seesaw"      # only the seesaw has an end to cross to
+        crossings_left = task.crossing_task(cfg.terrain)      # only the seesaw has an end to cross to
         for i in self.walking_order():
             r = common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode, robot=self.robots[i])
             results[i] = r

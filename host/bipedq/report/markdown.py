@@ -5,6 +5,8 @@ import os
 
 import numpy as np
 
+from bipedq_core.task import crossing_task
+
 from .metrics import PAPER_TABLE2, Results, RobustnessResults, fmt_episodes
 from .runs import CAQ_EXPERIMENTS, LAST_POLICY_EPISODES, TABLE_RUNS, RunData
 
@@ -127,7 +129,7 @@ def robustness_lines(rob: RobustnessResults) -> list[str]:
                          f"| {_cell(r.baseline_low, r.baseline_low_crossed)} | {_value(r.high)} "
                          f"| {_cells(r.table_high, r.table_high_crossed)} | {_cell(r.baseline_high, r.baseline_high_crossed)} |")
         ends = f"{', '.join(map(str, table_full))} of {2 * len(rows)} ends (table, per seed), {base_full} (constant gait)"
-        if TABLE_RUNS[n] == "seesaw":
+        if crossing_task(TABLE_RUNS[n]):
             lines += ["", f"c: crossed the board, which ends the episode before 100 phases. Crossed at {ends}.", ""]
         else:
             lines += ["", f"Full episode at {ends}.", ""]

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bipedq.robustness import crossing_task
+from bipedq_core.task import crossing_task
 
 from .runs import TABLE_RUNS, RunData
 

@@ -215,7 +215,7 @@ def load_robustness(path: Path) -> TableRobustness:
     from bipedq import robustness
     d = json.loads(Path(path).read_text())
     key = d["key"]
-    crossing = robustness.crossing_task(key["terrain"])
+    crossing = task.crossing_task(key["terrain"])
     walks = {k: robustness.Walks(**v, crossing=crossing) for k, v in d["held_out"].items()}
     held = robustness.Robustness(key["terrain"], key["family"], key["seed"], d["constant_action"],
                                  walks["table"], walks["baseline"], d["family_action"],
@@ -340,21 +340,13 @@ def fixed_switches(runs: Path, seed: int) -> list[tuple[int, ...]]:
     board. What a KTL table over these experiences can do, whatever KTL learns."""
     import itertools
 
+    from bipedq.evaluate import walk
     from bipedq.learners import common
-    from bipedq.learners.ktl import load_experience
+    from bipedq.learners.ktl import fixed_switch, load_experience
     exps = [load_experience(run_dir(runs, f"{e}_caq", seed)) for e in ("flat", "uphill", "downhill")]
     env = common.make_env("seesaw")
-    crossing = []
-    for assign in itertools.product(range(len(exps)), repeat=len(exps)):
-        obs, info = env.reset(seed=0)
-        for _ in range(task.EPISODE_STEPS["seesaw"]):
-            e = exps[assign[int(obs["stage"])]]
-            obs, _, ended, _, info = env.step(e.env_action(int(obs["phase"]), int(obs["state"])))
-            if ended:
-                break
-        if info["crossed"]:
-            crossing.append(assign)
-    return crossing
+    return [assign for assign in itertools.product(range(len(exps)), repeat=common.STAGES)
+            if walk(fixed_switch(exps, assign), env, "seesaw", 0).crossed]
 
 
 def load(schedule: Schedule, runs: Path) -> RunData:
