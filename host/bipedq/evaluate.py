@@ -61,6 +61,15 @@ def constant_policy(action: int, bias_cdeg=None):
     return lambda obs: (0, env_action)
 
 
+def phase_gait_policy(actions, bias_cdeg=None):
+    """obs -> (0, env action): actions[phase - 1] (one paradigm action per gait phase, phase 1
+    first), zero bias (or `bias_cdeg`, 7 values, for every phase), whatever the robot feels: an
+    open-loop gait a DAQ table can hold (DAQConfig.prior_action with one action per phase)."""
+    bias = np.zeros(common.ELEMENTS) if bias_cdeg is None else np.asarray(bias_cdeg, dtype=float)
+    env_actions = [{"action": int(a), "bias_cdeg": bias} for a in actions]
+    return lambda obs: (0, env_actions[int(obs["phase"]) - 1])
+
+
 def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = None,
                    env=None, reward_lambda: float = task.REWARD_LAMBDA, robot=None,
                    sim: str = "sim2d") -> EvalResult:

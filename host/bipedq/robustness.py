@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bipedq.evaluate import constant_policy, table_policy, walk
+from bipedq.evaluate import constant_policy, phase_gait_policy, table_policy, walk
 from bipedq_core import profile as P
 from bipedq_core import task
 from bipedq.learners import common
@@ -223,7 +223,7 @@ class Robustness:
         if self.family_baseline is not None:
             out.append("  " + self.family_baseline.line() + "  <- best constant gait on the family's selection robots")
         if self.start_baseline is not None:
-            out.append("  " + self.start_baseline.line() + "  <- the gait the run started from (its prior bias)")
+            out.append("  " + self.start_baseline.line() + "  <- the gait the run started from (its prior)")
         return out
 
     def beats(self, baseline: "Walks | None" = None) -> bool:
@@ -240,10 +240,11 @@ def beats(table_full: int, baseline_full: int, table_mean_m: float, baseline_mea
 
 def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
              max_steps: int | None = None, progress=None, sim: str = "sim2d",
-             start_gait: tuple[int, tuple] | None = None) -> Robustness:
+             start_gait: tuple[tuple, tuple] | None = None) -> Robustness:
     """The table and the constant-gait baseline on `count` held-out robots of `family`, in
-    `sim` (the baselines are that simulator's own best constant gaits); start_gait (action,
-    bias_cdeg): also that open-loop gait, the one a run with a prior bias started from."""
+    `sim` (the baselines are that simulator's own best constant gaits); start_gait (an action
+    per gait phase, bias_cdeg): also that open-loop gait, the one a run with a prior bias or a
+    prior action per phase started from."""
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain, sim=sim)
@@ -260,9 +261,10 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
                 (constant_policy(family_action), family_walks)]
     start_walks = None
     if start_gait is not None:
-        a, bias = start_gait
-        start_walks = Walks(f"action {a} + bias", max_steps, crossing=crossing)
-        policies.append((constant_policy(a, bias), start_walks))
+        actions, bias = start_gait
+        label = f"action {actions[0]}" if len(set(actions)) == 1 else "actions " + ",".join(map(str, actions))
+        start_walks = Walks(label + (" + bias" if any(bias) else ""), max_steps, crossing=crossing)
+        policies.append((phase_gait_policy(actions, bias), start_walks))
     for robot in robots:        # one robot at a time, every policy: a progress bar means robots
         for policy, out in policies:
             out.add(walk(policy, env, terrain, 0, max_steps, robot=robot))

@@ -67,6 +67,46 @@ def act(agent, observation) -> int:
     return agent.act(observation, 0, None, greedy_only=True).choice
 
 
+PHASE_GAIT = (1, 13, 0, 14, 14, 14, 14)      # E_long, S_long, E_short, then SE_short
+
+
+@pytest.mark.parametrize("learner, config_class", [(DAQ, DAQConfig), (CAQ, CAQConfig)])
+def test_a_prior_of_one_action_per_phase_is_each_phases_greedy_action_with_its_margin(learner, config_class):
+    config = config_class(prior_action=[float(a) for a in PHASE_GAIT], prior_q=-2.6, prior_margin=0.3)  # --set: floats
+    agent = learner(config)
+    assert [act(agent, obs(phase, 40)) for phase in range(1, 8)] == list(PHASE_GAIT)
+    for p, a in enumerate(PHASE_GAIT):           # Q starts at prior_q on each phase's own action only
+        assert np.all(agent.q[p, :, a] == -2.6)
+        assert np.all(np.delete(agent.q[p], a, axis=1) == config.q_init)
+    agent.q[1, 5, 3] = -2.4                       # phase 2's prior is S_long (13): 0.2 is not enough
+    agent.q[1, 6, 3] = -2.2                       # 0.4 is
+    assert act(agent, obs(2, 5)) == 13 and act(agent, obs(2, 6)) == 3
+    table = agent.policy().q[0]                   # the firmware's argmax reads the same choices
+    assert [table[p, 40].argmax() for p in range(7)] == list(PHASE_GAIT)
+    assert table[1, 5].argmax() == 13 and table[1, 6].argmax() == 3
+    # Eq. 5 bootstraps on the next phase's own prior value, not the raised one
+    d = Decision({"action": 2, "bias_cdeg": np.zeros(7)}, False, 2, np.zeros(7))
+    agent.learn(obs(1, 40), d, -0.5, obs(2, 5), terminal=False)
+    q_old = config.q_init
+    assert agent.q[0, 40, 2] == pytest.approx(q_old + config.alpha * (-0.5 + 0.9 * -2.6 - q_old))
+
+
+def test_one_prior_action_is_the_same_prior_in_every_phase_and_bad_priors_are_refused():
+    from bipedq.learners.daq import initial_q, prior_actions
+    assert prior_actions(DAQConfig()) is None
+    assert prior_actions(DAQConfig(prior_action=14.0)) == (14,) * 7
+    assert np.array_equal(initial_q(DAQConfig(prior_action=14)), initial_q(DAQConfig(prior_action=[14] * 7)))
+    assert prior_actions(DAQConfig(prior_action=list(PHASE_GAIT))) == PHASE_GAIT
+    for wrong in (16, -2, 1.5, [1, 2, 3], [14] * 6 + [16], "SE_short", [-1] * 7):
+        with pytest.raises(UserError, match="prior_action must be -1, a paradigm action 0..15 or 7"):
+            DAQ(DAQConfig(prior_action=wrong))
+    bias = [10.0] * 7                              # a prior bias goes with each phase's prior action
+    caq = CAQ(CAQConfig(prior_action=list(PHASE_GAIT), prior_bias_cdeg=bias))
+    for p, a in enumerate(PHASE_GAIT):
+        assert caq.bias_mean_cdeg[p, a].tolist() == bias
+        assert not np.delete(caq.bias_mean_cdeg[p], a, axis=0).any()
+
+
 def test_caq_bias_mean_moves_faster_toward_a_good_bias_than_a_bad_one():
     cfg = CAQConfig(max_mean_step=1.0)
     good, bad = CAQ(cfg), CAQ(cfg)

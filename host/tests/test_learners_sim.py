@@ -298,3 +298,43 @@ def test_evaluate_walks_a_prior_bias_runs_starting_gait_beside_the_table(tmp_pat
     robots = common.load_robot_family("bioloid").held_out(2)
     walks = R.walk_robots(constant_policy(14, bias), "action 14 + bias", "flat", robots, 20)
     assert line.strip().startswith(walks.line().strip()) and "the gait the run started from" in line
+
+
+def test_evaluate_walks_a_per_phase_prior_runs_starting_gait_beside_the_table(tmp_path, capsys):
+    gait = [1, 13, 0, 14, 14, 14, 14]
+    cfg = RunConfig("daq", "flat", 3, 0, max_steps=30, robots="bioloid", selection_robots=2, finalists=1,
+                    hyper={"decay_T": 5.0, "prior_action": gait, "prior_margin": 0.3})
+    train(cfg, tmp_path, progress=False, generation=1)
+    from bipedq.cli import main
+    assert main(["evaluate", str(tmp_path), "--robots", "bioloid", "--count", "2", "--max-steps", "30"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "actions 1,13,0,14,14,14,14" in x)
+    from bipedq import robustness as R
+    from bipedq.evaluate import phase_gait_policy, walk
+    robots = common.load_robot_family("bioloid").held_out(2)
+    walks = R.walk_robots(phase_gait_policy(gait), "actions 1,13,0,14,14,14,14", "flat", robots, 30)
+    assert line.strip().startswith(walks.line().strip()) and "the gait the run started from" in line
+    # the gait is what it says: each phase its own action, whatever the robot feels
+    r = walk(phase_gait_policy(gait), common.make_env("flat"), "flat", 0, 15, robot=robots[0])
+    assert r.actions[:8] == [1, 13, 0, 14, 14, 14, 14, 13]     # phase 1 starts the walk only
+
+
+def test_the_phase_gait_search_keeps_only_changes_that_walk_its_robots_better():
+    # scripts/phase_gait.py finds docs/learners.md's per-phase prior; keep it running and right
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scripts" / "phase_gait.py"
+    spec = importlib.util.spec_from_file_location("phase_gait", path)
+    pg = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pg)
+    env, steps = common.make_env("flat"), 40
+    robots = common.load_robot_family("bioloid").selection(4)
+    whole = lambda acts: pg.judge(acts, env, robots, range(len(robots)), steps)[:2]   # noqa: E731
+    start = (10,) * 7                            # a constant that falls on some of them
+    best, key = pg.search(env, robots, start, [10, 12, 14], steps, passes=2, echo=lambda *_: None)
+    assert key == whole(best) and key > whole(start)    # 3 of 4 walk 40 phases from it, 4 after
+    for phase in range(7):                       # no single phase's change walks them better
+        for a in (10, 12, 14):
+            assert whole(best[:phase] + (a,) + best[phase + 1:]) <= key
+    # a judgement that stops early stops after one fall more than the bar, on those robots
+    full, _, walked, falls = pg.judge(start, env, robots, range(len(robots)), steps, bar_falls=0)
+    assert (len(falls) == 1 and walked == full + 1) or (not falls and walked == len(robots))

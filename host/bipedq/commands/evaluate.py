@@ -80,11 +80,17 @@ def run(args) -> int:
 
 
 def _start_gait(config: dict | None):
-    """(prior action, prior bias) of a run that started CAQ from a prior bias, else None."""
+    """(prior actions, one per gait phase, and prior bias) of a run that started from an
+    open-loop gait no paradigm action held constant is: a prior bias (CAQ), or one prior action
+    per phase. Else None."""
+    from bipedq.learners.daq import DAQConfig, prior_actions
     hyper = (config or {}).get("hyper", {})
-    if hyper.get("prior_bias_cdeg") is None:
+    prior = hyper.get("prior_action", -1)
+    per_phase = isinstance(prior, (list, tuple))
+    if hyper.get("prior_bias_cdeg") is None and not per_phase:
         return None
-    return int(hyper["prior_action"]), tuple(hyper["prior_bias_cdeg"])
+    actions = prior_actions(DAQConfig(prior_action=prior))
+    return actions, tuple(hyper.get("prior_bias_cdeg") or (0,) * 7)
 
 
 def _run_family(args, table, terrain: str, start_gait) -> int:

@@ -19,7 +19,8 @@ import numpy as np
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
                                     Policy, checked_array, choose, q_update)
-from bipedq.learners.daq import DAQConfig, greedy_row, greedy_value, initial_q, with_prior_margin
+from bipedq.learners.daq import (DAQConfig, PriorMargin, greedy_row, greedy_value, initial_q,
+                                 prior_actions, with_prior_margin)
 
 
 @dataclass
@@ -69,7 +70,7 @@ def checked_prior_bias(config: CAQConfig) -> np.ndarray:
     if bias.shape != (ELEMENTS,) or not np.all(np.isfinite(bias)):
         raise UserError(f"prior_bias_cdeg must be {ELEMENTS} numbers (cdeg, one per control "
                         f"element), not {config.prior_bias_cdeg!r}")
-    if config.prior_action < 0:
+    if prior_actions(config) is None:
         raise UserError("prior_bias_cdeg needs prior_action: it is the prior action's bias mean")
     if np.any(np.abs(bias) > config.bm_limit_cdeg):
         raise UserError(f"prior_bias_cdeg {bias.tolist()} is outside +-bm_limit_cdeg "
@@ -85,7 +86,10 @@ class CAQ:
         self.q = initial_q(self.config)
         self.bias_mean_cdeg = np.zeros((PHASES, ACTIONS, ELEMENTS))
         if self.config.prior_bias_cdeg is not None:
-            self.bias_mean_cdeg[:, int(self.config.prior_action)] = checked_prior_bias(self.config)
+            bias = checked_prior_bias(self.config)
+            for p, a in enumerate(prior_actions(self.config)):
+                self.bias_mean_cdeg[p, a] = bias
+        self._prior = PriorMargin(self.config)
         # Eq. 8 moves every element of Bv[p][a] by the same |dQ|, so the 7 stay equal: Bv is held
         # as one float per (phase, action), with the spread of B (cdeg) beside it.
         self._bv = [[self.config.bv_init_deg2] * ACTIONS for _ in range(PHASES)]
@@ -98,7 +102,7 @@ class CAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = greedy_row(self.q[phase - 1, state], self.config)
+        row = greedy_row(self.q[phase - 1, state], self._prior.action[phase - 1], self._prior.margin)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()
@@ -116,7 +120,8 @@ class CAQ:
               terminal: bool) -> None:
         c = self.config
         p, s, a = int(obs["phase"]) - 1, int(obs["state"]), decision.choice
-        next_max = greedy_value(self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])], c)
+        next_p = int(next_obs["phase"]) - 1
+        next_max = greedy_value(self.q[next_p, int(next_obs["state"])], self._prior.action[next_p], self._prior.margin)
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = max(-c.max_mean_step, min(beta_m * abs(dq), c.max_mean_step))

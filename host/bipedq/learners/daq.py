@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bipedq_core import task
+from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
                                     Policy, checked_array, choose, q_update)
 
@@ -33,8 +34,11 @@ class DAQConfig:
     looks best and the greedy policy keeps turning off a walking gait to try one of 16 x 82 x 7
     untried entries (measured on sim2d: 300 episodes learn nothing). At -10 an action the robot
     survived beats one never tried; the exploration rule's random steps do the trying."""
-    prior_action: int = -1
-    """-1: none. Else a paradigm action whose entries start at prior_q (initial_q)."""
+    prior_action: int | tuple[int, ...] = -1
+    """-1: none. Else a paradigm action whose entries start at prior_q (initial_q) in every gait
+    phase, or 7 of them, one per phase (phase 1 first): an open-loop gait of one paradigm action
+    per phase, which a DAQ table can hold where no single action walks as many robots
+    (scripts/phase_gait.py finds one on a family's selection robots)."""
     prior_q: float = -2.6
     """The prior action's initial Q: about the value of walking on (-lambda x 2.6 cm / (1 - gamma))."""
     prior_margin: float = 0.0
@@ -47,51 +51,88 @@ class DAQConfig:
     "Safe Policy Improvement with Baseline Bootstrapping", ICML 2019). 0: the paper's argmax."""
 
 
+def prior_actions(config: DAQConfig) -> tuple[int, ...] | None:
+    """The prior action of each gait phase (PHASES of them, phase 1 first), or None without a
+    prior; a UserError names a prior_action that is neither -1, one action nor one per phase."""
+    value = config.prior_action
+    many = isinstance(value, (list, tuple, np.ndarray))
+    actions = list(value) if many else [value]
+    try:
+        whole = [int(a) for a in actions if float(a) == int(a)]
+    except (TypeError, ValueError, OverflowError):
+        whole = []
+    if not many and whole == [-1]:
+        return None
+    if len(whole) != len(actions) or len(whole) not in ((PHASES,) if many else (1,)) \
+            or not all(0 <= a < ACTIONS for a in whole):
+        raise UserError(f"prior_action must be -1, a paradigm action 0..{ACTIONS - 1} or {PHASES} "
+                        f"of them (one per gait phase), not {value!r}")
+    return tuple(whole) * (1 if many else PHASES)
+
+
 def initial_q(config: DAQConfig) -> np.ndarray:
-    """Q before any step: q_init everywhere, or with prior_action >= 0 that paradigm action at
-    prior_q in every (phase, state): the walk starts from a known gait, and every row's best
-    next value is that gait's, so an explored action is judged against walking on, not against
-    a fall."""
+    """Q before any step: q_init everywhere, or with a prior that paradigm action (each phase's
+    own, with one per phase) at prior_q in every state: the walk starts from a known gait, and
+    every row's best next value is that gait's, so an explored action is judged against walking
+    on, not against a fall."""
     q = np.full((PHASES, STATES, ACTIONS), config.q_init)
-    if config.prior_action >= 0:
-        q[:, :, int(config.prior_action)] = config.prior_q
+    for p, a in enumerate(prior_actions(config) or ()):
+        q[p, :, a] = config.prior_q
     return q
+
+
+def margin_prior(config: DAQConfig) -> tuple[int, ...] | None:
+    """Per gait phase, the prior action whose Q the greedy choice raises by
+    DAQConfig.prior_margin, or None where there is no margin."""
+    return prior_actions(config) if config.prior_margin != 0.0 else None
+
+
+def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
+    """The Q values the greedy choice reads, the whole table (the exported one, so the
+    firmware's argmax is the same choice): q itself, or with a prior margin a copy whose prior
+    entries are raised by it (the prior wins unless beaten by more than the margin)."""
+    prior = margin_prior(config)
+    if prior is None:
+        return q
+    q = q.copy()
+    for p, a in enumerate(prior):
+        q[p, :, a] += config.prior_margin
+    return q
+
+
+def greedy_row(q_row: np.ndarray, prior: int, margin: float) -> list[float]:
+    """One Q row as the greedy choice reads it, as a list: the phase's prior action's entry
+    raised by the margin (prior -1: none; with_prior_margin's figures; a list because a row of
+    16 is read faster as one, on every step)."""
+    values = q_row.tolist()
+    if prior >= 0:
+        values[prior] += margin
+    return values
+
+
+def greedy_value(q_row: np.ndarray, prior: int, margin: float) -> float:
+    """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
+    prior margin, that action's own Q, not the raised one)."""
+    values = q_row.tolist()
+    if prior < 0:
+        return max(values)
+    raised = greedy_row(q_row, prior, margin)
+    return values[raised.index(max(raised))]      # the first best, as argmax
 
 
 def has_prior_margin(config: DAQConfig) -> bool:
     """A prior action whose Q the greedy choice raises by a margin (DAQConfig.prior_margin)."""
-    return config.prior_margin != 0.0 and config.prior_action >= 0
+    return margin_prior(config) is not None
 
 
-def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
-    """The Q values the greedy choice reads, a row or the whole table (the exported one, so the
-    firmware's argmax is the same choice): q itself, or with a prior margin a copy whose prior
-    entries are raised by it (the prior wins unless beaten by more than the margin)."""
-    if not has_prior_margin(config):
-        return q
-    q = q.copy()
-    q[..., int(config.prior_action)] += config.prior_margin
-    return q
+class PriorMargin:
+    """Per gait phase (index phase - 1), the action greedy_row raises and by how much: -1 where
+    there is none. Worked out once per learner, read on every step."""
 
-
-def greedy_row(q_row: np.ndarray, config: DAQConfig) -> list[float]:
-    """One Q row as the greedy choice reads it, as a list: with a prior margin the prior's
-    entry raised by it (with_prior_margin's figures; a list because a row of 16 is read
-    faster as one, on every step)."""
-    values = q_row.tolist()
-    if has_prior_margin(config):
-        values[int(config.prior_action)] += config.prior_margin
-    return values
-
-
-def greedy_value(q_row: np.ndarray, config: DAQConfig) -> float:
-    """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
-    prior margin, that action's own Q, not the raised one)."""
-    values = q_row.tolist()
-    if not has_prior_margin(config):
-        return max(values)
-    raised = greedy_row(q_row, config)
-    return values[raised.index(max(raised))]      # the first best, as argmax
+    def __init__(self, config: DAQConfig):
+        prior = margin_prior(config)
+        self.action = list(prior) if prior is not None else [-1] * PHASES
+        self.margin = float(config.prior_margin)
 
 
 class DAQ:
@@ -100,11 +141,12 @@ class DAQ:
     def __init__(self, config: DAQConfig | None = None):
         self.config = config or DAQConfig()
         self.q = initial_q(self.config)
+        self._prior = PriorMargin(self.config)
         self._zero_bias = np.zeros(ELEMENTS)
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = greedy_row(self.q[phase - 1, state], self.config)
+        row = greedy_row(self.q[phase - 1, state], self._prior.action[phase - 1], self._prior.margin)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
@@ -112,7 +154,8 @@ class DAQ:
               terminal: bool) -> None:
         c = self.config
         index = (int(obs["phase"]) - 1, int(obs["state"]), decision.choice)
-        next_max = greedy_value(self.q[int(next_obs["phase"]) - 1, int(next_obs["state"])], c)
+        next_p = int(next_obs["phase"]) - 1
+        next_max = greedy_value(self.q[next_p, int(next_obs["state"])], self._prior.action[next_p], self._prior.margin)
         q_update(self.q, index, reward, next_max, terminal, c.alpha, c.gamma)   # Eqs. 5, 1
 
     # ---- state for checkpoints and export ----
