@@ -369,3 +369,17 @@ def test_a_checkpoint_of_another_shape_is_refused_in_one_line(tmp_path, capsys):
     np.savez(path, **parts)
     assert "shape (7, 81, 16)" in _cli_error(capsys, ["train", "--resume", "--episodes", "30",
                                                       "--out", str(tmp_path / "daq")])
+
+
+def test_every_training_config_builds_its_learner():
+    # a config's typo (an unknown key, a prior of 6 phases) shows here, not an hour into a run
+    from pathlib import Path
+
+    from bipedq.learners.trainer import load_config_file, make_learner
+    configs = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml"))
+    assert any(p.name == "flat_daq_family_phases.toml" for p in configs)
+    for path in configs:
+        cfg = RunConfig(**load_config_file(path))
+        if cfg.algo != "ktl":                       # KTL's experiences are trained runs
+            learner = make_learner(cfg)
+            assert learner.name == cfg.algo, path.name

@@ -115,7 +115,7 @@ def _run_family(args, table, terrain: str, start_gait) -> int:
     elif not result.beats(result.family_baseline):
         print("  the table beats the nominal robot's best constant gait, not the family's")
     elif result.start_baseline is not None and not result.beats(result.start_baseline):
-        print("  the table beats the constant gaits, not the biased gait it started from")
+        print("  the table beats the constant gaits, not the open-loop gait it started from")
     if args.one_at_a_time:
         action, rows = robustness.one_at_a_time(table, terrain, args.robots, args.max_steps, args.sim)
         print(f"one parameter at a time (nominal robot otherwise), phases walked: table | constant action {action}")
