@@ -11,7 +11,7 @@ candidate action replaces that phase's, and the best by (robots walked in full, 
 is kept. A candidate stops being walked once it has fallen on more robots than the best so
 far (it can no longer beat it); the robots that made earlier candidates fall are walked first.
 
-    .venv/bin/python scripts/phase_gait.py --selection 100 --held-out 200
+    .venv/bin/python scripts/phase_gait.py --selection 100 --held-out 200 [--terrain downhill]
 """
 from __future__ import annotations
 
@@ -19,16 +19,19 @@ import argparse
 import time
 
 
-def judge(actions, env, robots, order, steps, bar_falls=None):
-    """(full, mean distance m, robots walked, the robots it fell on) of the per-phase gait on
-    `robots` in `order`; stops once it has fallen more than bar_falls times (then the figures
-    are of the robots walked)."""
+def judge(actions, env, robots, order, steps, bar_falls=None, terrain="flat"):
+    """(full, mean distance m, robots walked, the robots it did not do the task on) of the
+    per-phase gait on `robots` in `order` (full: the whole episode walked, on the seesaw the
+    board crossed); stops once it has failed more than bar_falls times (then the figures are
+    of the robots walked)."""
     from bipedq.evaluate import phase_gait_policy, walk
+    from bipedq_core import task
+    crossing = task.crossing_task(terrain)
     policy = phase_gait_policy(actions)
     falls, full, dist = [], 0, 0.0
     for k in order:
-        r = walk(policy, env, "flat", 0, steps, robot=robots[k])
-        if r.steps >= steps:
+        r = walk(policy, env, terrain, 0, steps, robot=robots[k])
+        if (r.crossed if crossing else r.steps >= steps):
             full += 1
         else:
             falls.append(k)
@@ -39,12 +42,12 @@ def judge(actions, env, robots, order, steps, bar_falls=None):
 
 
 def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int = 1, echo=print,
-           progress=lambda xs, desc: xs):
+           progress=lambda xs, desc: xs, terrain: str = "flat"):
     """Coordinate descent over the 7 phases' actions from `start`: ((actions per phase),
     (full walks, mean distance m) on `robots`)."""
     order = list(range(len(robots)))
     best = tuple(start)
-    full, mean_m, _, falls = judge(best, env, robots, order, steps)
+    full, mean_m, _, falls = judge(best, env, robots, order, steps, terrain=terrain)
     echo(f"start {best}: {full}/{len(robots)} robots full, {mean_m:.3f} m")
     best_key = (full, mean_m)
     for p in range(passes):
@@ -56,7 +59,7 @@ def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int
                 cand = best[:phase] + (a,) + best[phase + 1:]
                 # walk first the robots that made the best fall, then the rest
                 first = falls + [k for k in order if k not in falls]
-                f, m, walked, cfalls = judge(cand, env, robots, first, steps, bar_falls=len(falls))
+                f, m, walked, cfalls = judge(cand, env, robots, first, steps, bar_falls=len(falls), terrain=terrain)
                 if walked == len(robots) and (f, m) > best_key:
                     best, best_key, falls, changed = cand, (f, m), cfalls, True
                     echo(f"  phase {phase + 1} -> action {a}: {f}/{len(robots)} full, {m:.3f} m")
@@ -68,9 +71,12 @@ def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--family", default="bioloid")
+    ap.add_argument("--terrain", default="flat", choices=["flat", "uphill", "downhill", "seesaw"])
     ap.add_argument("--selection", type=int, default=100, help="selection robots the search walks")
     ap.add_argument("--held-out", type=int, default=200, help="held-out robots the result is judged on")
-    ap.add_argument("--start", type=int, default=14, help="the constant action the search starts from (14: SE_short)")
+    ap.add_argument("--start", type=int, default=None,
+                    help="the constant action the search starts from (default: the family's best "
+                         "constant gait on its selection robots, bipedq.robustness.best_family_constant)")
     ap.add_argument("--actions", type=int, nargs="*", default=list(range(16)), help="candidate actions")
     ap.add_argument("--passes", type=int, default=1, help="coordinate-descent passes over the 7 phases")
     args = ap.parse_args()
@@ -80,22 +86,25 @@ def main() -> int:
     from bipedq.learners import common
     from bipedq_core import profile as P
 
+    from bipedq.robustness import best_family_constant
     family = common.load_robot_family(args.family)
-    env = common.make_env("flat")
-    steps = common.EPISODE_STEPS["flat"]
+    env = common.make_env(args.terrain)
+    steps = common.EPISODE_STEPS[args.terrain]
+    if args.start is None:
+        args.start = best_family_constant(args.terrain, family, steps)
     name = lambda acts: " ".join(P.ACTIONS_NAMES[a] for a in acts)  # noqa: E731
     selection = family.selection(args.selection)
     t0 = time.time()
     bar = lambda xs, desc: tqdm(xs, desc=desc, leave=False)  # noqa: E731
     best, best_key = search(env, selection, (args.start,) * 7, args.actions, steps, args.passes,
-                            echo=tqdm.write, progress=bar)
+                            echo=tqdm.write, progress=bar, terrain=args.terrain)
     print(f"chosen on {len(selection)} selection robots ({time.time() - t0:.0f} s): {name(best)}, "
           f"{best_key[0]} full, {best_key[1]:.3f} m; as actions: {','.join(map(str, best))}")
 
     held = family.held_out(args.held_out)
     horder = list(range(len(held)))
     for label, acts in ((f"constant {P.ACTIONS_NAMES[args.start]}", (args.start,) * 7), ("per phase", best)):
-        f, m, _, _ = judge(acts, env, held, horder, steps)
+        f, m, _, _ = judge(acts, env, held, horder, steps, terrain=args.terrain)
         print(f"held-out, {label} ({name(acts)}): {f}/{len(held)} full ({100 * f / len(held):.1f}%), mean {m:.3f} m")
     return 0
 
