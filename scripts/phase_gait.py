@@ -59,7 +59,8 @@ def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int
                 cand = best[:phase] + (a,) + best[phase + 1:]
                 # walk first the robots that made the best fall, then the rest
                 first = falls + [k for k in order if k not in falls]
-                f, m, walked, cfalls = judge(cand, env, robots, first, steps, bar_falls=len(falls), terrain=terrain)
+                f, m, walked, cfalls = judge(cand, env, robots, first, steps, bar_falls=len(falls),
+                                             terrain=terrain)
                 if walked == len(robots) and (f, m) > best_key:
                     best, best_key, falls, changed = cand, (f, m), cfalls, True
                     echo(f"  phase {phase + 1} -> action {a}: {f}/{len(robots)} full, {m:.3f} m")

@@ -19,8 +19,7 @@ import numpy as np
 from bipedq.errors import UserError
 from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
                                     Policy, checked_array, choose, q_update)
-from bipedq.learners.daq import (DAQConfig, PriorMargin, greedy_row, greedy_value, initial_q,
-                                 prior_actions, with_prior_margin)
+from bipedq.learners.daq import DAQConfig, PriorMargin, initial_q, prior_actions, with_prior_margin
 
 
 @dataclass
@@ -102,7 +101,7 @@ class CAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = greedy_row(self.q[phase - 1, state], self._prior.action[phase - 1], self._prior.margin)
+        row = self._prior.row(self.q[phase - 1, state], phase)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         if greedy_only:            # as the firmware runs it: B = Bm (Eq. 4 without the noise)
             bias = self.bias_mean_cdeg[phase - 1, a].copy()
@@ -120,8 +119,8 @@ class CAQ:
               terminal: bool) -> None:
         c = self.config
         p, s, a = int(obs["phase"]) - 1, int(obs["state"]), decision.choice
-        next_p = int(next_obs["phase"]) - 1
-        next_max = greedy_value(self.q[next_p, int(next_obs["state"])], self._prior.action[next_p], self._prior.margin)
+        next_phase = int(next_obs["phase"])
+        next_max = self._prior.value(self.q[next_phase - 1, int(next_obs["state"])], next_phase)
         dq = q_update(self.q, (p, s, a), reward, next_max, terminal, c.alpha, c.gamma)  # Eqs. 5, 1
         beta_m = c.beta_p if dq >= 0 else c.beta_n                                     # Eq. 7
         step = max(-c.max_mean_step, min(beta_m * abs(dq), c.max_mean_step))

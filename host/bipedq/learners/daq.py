@@ -120,11 +120,6 @@ def greedy_value(q_row: np.ndarray, prior: int, margin: float) -> float:
     return values[raised.index(max(raised))]      # the first best, as argmax
 
 
-def has_prior_margin(config: DAQConfig) -> bool:
-    """A prior action whose Q the greedy choice raises by a margin (DAQConfig.prior_margin)."""
-    return margin_prior(config) is not None
-
-
 class PriorMargin:
     """Per gait phase (index phase - 1), the action greedy_row raises and by how much: -1 where
     there is none. Worked out once per learner, read on every step."""
@@ -133,6 +128,14 @@ class PriorMargin:
         prior = margin_prior(config)
         self.action = list(prior) if prior is not None else [-1] * PHASES
         self.margin = float(config.prior_margin)
+
+    def row(self, q_row: np.ndarray, phase: int) -> list[float]:
+        """greedy_row of a row of gait phase `phase` (1..7)."""
+        return greedy_row(q_row, self.action[phase - 1], self.margin)
+
+    def value(self, q_row: np.ndarray, phase: int) -> float:
+        """greedy_value (Eq. 5's max) of a row of gait phase `phase` (1..7)."""
+        return greedy_value(q_row, self.action[phase - 1], self.margin)
 
 
 class DAQ:
@@ -146,7 +149,7 @@ class DAQ:
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state = int(obs["phase"]), int(obs["state"])
-        row = greedy_row(self.q[phase - 1, state], self._prior.action[phase - 1], self._prior.margin)
+        row = self._prior.row(self.q[phase - 1, state], phase)
         a, explored = choose(row, episode, self.config.decay_T, rng, greedy_only)
         return Decision({"action": a, "bias_cdeg": self._zero_bias}, explored, a)
 
@@ -154,8 +157,8 @@ class DAQ:
               terminal: bool) -> None:
         c = self.config
         index = (int(obs["phase"]) - 1, int(obs["state"]), decision.choice)
-        next_p = int(next_obs["phase"]) - 1
-        next_max = greedy_value(self.q[next_p, int(next_obs["state"])], self._prior.action[next_p], self._prior.margin)
+        next_phase = int(next_obs["phase"])
+        next_max = self._prior.value(self.q[next_phase - 1, int(next_obs["state"])], next_phase)
         q_update(self.q, index, reward, next_max, terminal, c.alpha, c.gamma)   # Eqs. 5, 1
 
     # ---- state for checkpoints and export ----
