@@ -21,24 +21,24 @@ import time
 
 def judge(actions, env, robots, order, steps, bar_falls=None, terrain="flat"):
     """(full, mean distance m, robots walked, the robots it did not do the task on) of the
-    per-phase gait on `robots` in `order` (full: the whole episode walked, on the seesaw the
-    board crossed); stops once it has failed more than bar_falls times (then the figures are
-    of the robots walked)."""
+    per-phase gait on `robots` in `order` (full as bipedq.robustness.Walks counts it: the whole
+    episode, on the seesaw the board crossed); stops once it has failed more than bar_falls
+    times (then the figures are of the robots walked)."""
+    import numpy as np
+
     from bipedq.evaluate import phase_gait_policy, walk
+    from bipedq.robustness import Walks
     from bipedq_core import task
-    crossing = task.crossing_task(terrain)
     policy = phase_gait_policy(actions)
-    falls, full, dist = [], 0, 0.0
+    walks, failed = Walks("", steps, crossing=task.crossing_task(terrain)), []
     for k in order:
-        r = walk(policy, env, terrain, 0, steps, robot=robots[k])
-        if (r.crossed if crossing else r.steps >= steps):
-            full += 1
-        else:
-            falls.append(k)
-        dist += r.distance_m
-        if bar_falls is not None and len(falls) > bar_falls:
-            break
-    return full, dist / (full + len(falls)), full + len(falls), falls
+        full = walks.full
+        walks.add(walk(policy, env, terrain, 0, steps, robot=robots[k]))
+        if walks.full == full:
+            failed.append(k)
+            if bar_falls is not None and len(failed) > bar_falls:
+                break
+    return walks.full, float(np.mean(walks.distance_m)), walks.count, failed
 
 
 def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int = 1, echo=print,
@@ -102,11 +102,12 @@ def main() -> int:
     print(f"chosen on {len(selection)} selection robots ({time.time() - t0:.0f} s): {name(best)}, "
           f"{best_key[0]} full, {best_key[1]:.3f} m; as actions: {','.join(map(str, best))}")
 
+    from bipedq.evaluate import phase_gait_policy
+    from bipedq.robustness import walk_robots
     held = family.held_out(args.held_out)
-    horder = list(range(len(held)))
     for label, acts in ((f"constant {P.ACTIONS_NAMES[args.start]}", (args.start,) * 7), ("per phase", best)):
-        f, m, _, _ = judge(acts, env, held, horder, steps, terrain=args.terrain)
-        print(f"held-out, {label} ({name(acts)}): {f}/{len(held)} full ({100 * f / len(held):.1f}%), mean {m:.3f} m")
+        walks = walk_robots(phase_gait_policy(acts), f"held-out, {label}", args.terrain, held, steps, env)
+        print(walks.line(), f"({name(acts)})")
     return 0
 
 

@@ -56,9 +56,7 @@ def table_policy(table):
 def constant_policy(action: int, bias_cdeg=None):
     """obs -> (0, env action): one paradigm action, zero bias (or `bias_cdeg`, 7 values),
     whatever the robot feels (the open-loop gait every table is judged against)."""
-    bias = np.zeros(common.ELEMENTS) if bias_cdeg is None else np.asarray(bias_cdeg, dtype=float)
-    env_action = {"action": int(action), "bias_cdeg": bias}
-    return lambda obs: (0, env_action)
+    return phase_gait_policy((action,) * common.PHASES, bias_cdeg)
 
 
 def phase_gait_policy(actions, bias_cdeg=None):

@@ -81,17 +81,16 @@ def run(args) -> int:
 
 def _start_gait(config: dict | None):
     """(prior actions, one per gait phase, and prior bias) of a run that started from an
-    open-loop gait no paradigm action held constant is: a prior bias (CAQ), or one prior action
-    per phase. Else None."""
+    open-loop gait no paradigm action held constant is: a prior bias (CAQ), or more than one
+    prior action. Else None."""
     from bipedq.learners.common import ELEMENTS
     from bipedq.learners.daq import DAQConfig, prior_actions
     hyper = (config or {}).get("hyper", {})
-    prior = hyper.get("prior_action", -1)
-    per_phase = isinstance(prior, (list, tuple))
-    if hyper.get("prior_bias_cdeg") is None and not per_phase:
+    actions = prior_actions(DAQConfig(prior_action=hyper.get("prior_action", -1)))
+    bias = hyper.get("prior_bias_cdeg")
+    if actions is None or (bias is None and len(set(actions)) == 1):
         return None
-    actions = prior_actions(DAQConfig(prior_action=prior))
-    return actions, tuple(hyper.get("prior_bias_cdeg") or (0,) * ELEMENTS)
+    return actions, tuple(bias or (0,) * ELEMENTS)
 
 
 def _run_family(args, table, terrain: str, start_gait) -> int:

@@ -100,29 +100,10 @@ def with_prior_margin(q: np.ndarray, config: DAQConfig) -> np.ndarray:
     return q
 
 
-def greedy_row(q_row: np.ndarray, prior: int, margin: float) -> list[float]:
-    """One Q row as the greedy choice reads it, as a list: the phase's prior action's entry
-    raised by the margin (prior -1: none; with_prior_margin's figures; a list because a row of
-    16 is read faster as one, on every step)."""
-    values = q_row.tolist()
-    if prior >= 0:
-        values[prior] += margin
-    return values
-
-
-def greedy_value(q_row: np.ndarray, prior: int, margin: float) -> float:
-    """Eq. 5's max_a Q(s', a): the value of the action the greedy policy takes in s' (with a
-    prior margin, that action's own Q, not the raised one)."""
-    values = q_row.tolist()
-    if prior < 0:
-        return max(values)
-    raised = greedy_row(q_row, prior, margin)
-    return values[raised.index(max(raised))]      # the first best, as argmax
-
-
 class PriorMargin:
-    """Per gait phase (index phase - 1), the action greedy_row raises and by how much: -1 where
-    there is none. Worked out once per learner, read on every step."""
+    """The greedy choice's reading of Q: per gait phase (index phase - 1) the prior action whose
+    entry is raised by the margin, -1 where there is none (with_prior_margin's figures). Worked
+    out once per learner, read on every step."""
 
     def __init__(self, config: DAQConfig):
         prior = margin_prior(config)
@@ -130,12 +111,22 @@ class PriorMargin:
         self.margin = float(config.prior_margin)
 
     def row(self, q_row: np.ndarray, phase: int) -> list[float]:
-        """greedy_row of a row of gait phase `phase` (1..7)."""
-        return greedy_row(q_row, self.action[phase - 1], self.margin)
+        """One Q row of gait phase `phase` (1..7) as the greedy choice reads it, as a list (a
+        row of 16 is read faster as one, on every step)."""
+        values = q_row.tolist()
+        prior = self.action[phase - 1]
+        if prior >= 0:
+            values[prior] += self.margin
+        return values
 
     def value(self, q_row: np.ndarray, phase: int) -> float:
-        """greedy_value (Eq. 5's max) of a row of gait phase `phase` (1..7)."""
-        return greedy_value(q_row, self.action[phase - 1], self.margin)
+        """Eq. 5's max_a Q(s', a) of a row of gait phase `phase`: the value of the action the
+        greedy policy takes in s' (with a prior margin, that action's own Q, not the raised one)."""
+        values = q_row.tolist()
+        if self.action[phase - 1] < 0:
+            return max(values)
+        raised = self.row(q_row, phase)
+        return values[raised.index(max(raised))]      # the first best, as argmax
 
 
 class DAQ:
