@@ -469,22 +469,26 @@ def run(jobs: list[Job], root: str | Path, runner, view=None, journal: Path | No
             note("  " + detail.rstrip().replace("\n", "\n  "))
         view.event(f"FAILED {key}: {line}", status())
 
+    def started(key: str) -> None:
+        """The journal's and the view's start line, at the episode the job starts from."""
+        note(f"start {key} at episode {done_now[key]}")
+        view.event(f"start {key}" + (f" (resuming at episode {done_now[key]})" if done_now[key] else ""),
+                   status())
+
     def handle(ev: tuple) -> None:
         kind, key = ev[0], ev[1]
         if state.get(key) in ("done", "failed", "interrupted"):
             return            # a late start/progress message of a job already finished
         if kind == "start":
             state[key] = "running"
-            note(f"start {key} at episode {done_now[key]}")
-            view.event(f"start {key}" + (f" (resuming at episode {done_now[key]})" if done_now[key] else ""),
-                       status())
+            started(key)
         elif kind == "progress":
             done_now[key] = max(done_now[key], ev[2])
             if ev[3]:
                 write_files(root, ev[3])
         elif kind == "done":
             if state[key] == "queued":      # finished before its start message came
-                note(f"start {key} at episode {done_now[key]}")
+                started(key)
             if ev[3]:
                 write_files(root, ev[3])
             state[key] = "done"
