@@ -238,27 +238,74 @@ def beats(table_full: int, baseline_full: int, table_mean_m: float, baseline_mea
     return table_full >= baseline_full and table_mean_m > baseline_mean_m
 
 
-def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
-             max_steps: int | None = None, progress=None, sim: str = "sim2d",
-             start_gait: tuple[tuple, tuple] | None = None) -> Robustness:
-    """The table and the constant-gait baseline on `count` held-out robots of `family`, in
-    `sim` (the baselines are that simulator's own best constant gaits); start_gait (an action
-    per gait phase, bias_cdeg): also that open-loop gait, the one a run with a prior bias or a
-    prior action per phase started from."""
+@dataclass
+class Baselines:
+    """The open-loop gaits every table on a terrain is judged beside, walked once for all of them
+    (they do not depend on the table): the nominal robot's best constant action and the
+    family's, each on the `count` held-out robots (seed), and the nominal robot's best constant
+    at each end of each of the family's ranges (one_at_a_time's rows, in family.extremes()'s
+    order: (steps, crossed))."""
+    terrain: str
+    family: str
+    count: int
+    seed: int
+    max_steps: int
+    constant_action: int
+    family_action: int
+    held_out: Walks
+    family_held_out: Walks
+    extremes: list[tuple[int, bool]]
+
+
+def baselines(terrain: str, family, count: int, seed: int = HELD_OUT_SEED, max_steps: int | None = None,
+              sim: str = "sim2d") -> Baselines:
+    """The constant gaits held_out() and one_at_a_time() judge a table beside, on `terrain`."""
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain, sim=sim)
     action, _ = best_constant_action(terrain, max_steps, sim)
     family_action = best_family_constant(terrain, family, max_steps, sim=sim)
     robots = family.held_out(count, seed)
+    held = walk_robots(constant_policy(action), f"constant action {action}", terrain, robots, max_steps, env)
+    fam = walk_robots(constant_policy(family_action), f"constant action {family_action}", terrain, robots,
+                      max_steps, env)
+    rows = []
+    for _, _, robot in family.extremes():
+        b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
+        rows.append((b.steps, b.crossed))
+    return Baselines(terrain, family.name, count, seed, max_steps, action, family_action, held, fam, rows)
+
+
+def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
+             max_steps: int | None = None, progress=None, sim: str = "sim2d",
+             start_gait: tuple[tuple, tuple] | None = None,
+             given: Baselines | None = None) -> Robustness:
+    """The table and the constant-gait baseline on `count` held-out robots of `family`, in
+    `sim` (the baselines are that simulator's own best constant gaits); start_gait (an action
+    per gait phase, bias_cdeg): also that open-loop gait, the one a run with a prior bias or a
+    prior action per phase started from. given: the baselines() of these robots, walked
+    already (only the table, and the start gait, are walked then)."""
+    family = common.load_robot_family(family)
+    max_steps = max_steps or common.EPISODE_STEPS[terrain]
+    env = common.make_env(terrain, sim=sim)
+    if given is None:
+        action, _ = best_constant_action(terrain, max_steps, sim)
+        family_action = best_family_constant(terrain, family, max_steps, sim=sim)
+    else:
+        _check_given(given, terrain, family, count, seed, max_steps)
+        action, family_action = given.constant_action, given.family_action
+    robots = family.held_out(count, seed)
     if progress is not None:
         robots = progress(robots)
     crossing = task.crossing_task(terrain)
     table_walks = Walks("table", max_steps, crossing=crossing)
-    base_walks = Walks(f"constant action {action}", max_steps, crossing=crossing)
-    family_walks = Walks(f"constant action {family_action}", max_steps, crossing=crossing)
-    policies = [(table_policy(table), table_walks), (constant_policy(action), base_walks),
-                (constant_policy(family_action), family_walks)]
+    policies = [(table_policy(table), table_walks)]
+    if given is None:
+        base_walks = Walks(f"constant action {action}", max_steps, crossing=crossing)
+        family_walks = Walks(f"constant action {family_action}", max_steps, crossing=crossing)
+        policies += [(constant_policy(action), base_walks), (constant_policy(family_action), family_walks)]
+    else:
+        base_walks, family_walks = given.held_out, given.family_held_out
     start_walks = None
     if start_gait is not None:
         actions, bias = start_gait
@@ -270,6 +317,15 @@ def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
             out.add(walk(policy, env, terrain, 0, max_steps, robot=robot))
     return Robustness(terrain, family.name, seed, action, table_walks, base_walks,
                       family_action, family_walks, start_walks)
+
+
+def _check_given(given: Baselines, terrain: str, family, count: int, seed: int, max_steps: int) -> None:
+    """Baselines walked for other robots than a judgement's would be compared with nothing."""
+    mine = (terrain, family.name, count, seed, max_steps)
+    theirs = (given.terrain, given.family, given.count, given.seed, given.max_steps)
+    if mine != theirs:
+        raise ValueError(f"baselines for (terrain, family, count, seed, max_steps) {theirs}, "
+                         f"not {mine}")
 
 
 @dataclass
@@ -284,15 +340,28 @@ class OneAtATime:
 
 
 def one_at_a_time(table, terrain: str, family, max_steps: int | None = None,
-                  sim: str = "sim2d") -> tuple[int, list[OneAtATime]]:
-    """(baseline action, rows): each range of the family at each end on the nominal robot."""
+                  sim: str = "sim2d", given: Baselines | None = None) -> tuple[int, list[OneAtATime]]:
+    """(baseline action, rows): each range of the family at each end on the nominal robot.
+    given: baselines() of this terrain and family, whose baseline rows are walked already."""
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain, sim=sim)
-    action, _ = best_constant_action(terrain, max_steps, sim)
+    if given is None:
+        action, _ = best_constant_action(terrain, max_steps, sim)
+    else:
+        _check_given(given, terrain, family, given.count, given.seed, max_steps)
+        action = given.constant_action
+    extremes = family.extremes()
+    if given is not None and len(given.extremes) != len(extremes):
+        raise ValueError(f"baselines hold {len(given.extremes)} one-at-a-time rows, family "
+                         f"{family.name!r} has {len(extremes)}")
     rows = []
-    for r, end, robot in family.extremes():
+    for k, (r, end, robot) in enumerate(extremes):
         t = walk(table_policy(table), env, terrain, 0, max_steps, robot=robot)
-        b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
-        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b.steps, t.crossed, b.crossed))
+        if given is None:
+            b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
+            b_steps, b_crossed = b.steps, b.crossed
+        else:
+            b_steps, b_crossed = given.extremes[k]
+        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b_steps, t.crossed, b_crossed))
     return action, rows

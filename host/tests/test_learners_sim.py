@@ -338,3 +338,20 @@ def test_the_phase_gait_search_keeps_only_changes_that_walk_its_robots_better():
     # a judgement that stops early stops after one fall more than the bar, on those robots
     full, _, walked, falls = pg.judge(start, env, robots, range(len(robots)), steps, bar_falls=0)
     assert (len(falls) == 1 and walked == full + 1) or (not falls and walked == len(robots))
+
+
+def test_a_tables_judgement_is_the_same_from_baselines_walked_once_for_every_table(caq_flat):
+    # bipedq report walks each terrain's constant gaits once (robustness.baselines) and judges
+    # every table of that terrain beside them: the same figures as walking them per table.
+    from bipedq import robustness as R
+    out, _ = caq_flat
+    table = load_table(out)
+    given = R.baselines("uphill", "bioloid", 3, seed=0, max_steps=12)
+    alone = R.held_out(table, "uphill", "bioloid", 3, 0, max_steps=12)
+    shared = R.held_out(table, "uphill", "bioloid", 3, 0, max_steps=12, given=given)
+    assert dataclasses.asdict(shared) == dataclasses.asdict(alone)
+    assert alone.baseline.steps and alone.family_baseline.count == 3
+    assert (R.one_at_a_time(table, "uphill", "bioloid", 12, given=given)
+            == R.one_at_a_time(table, "uphill", "bioloid", 12))
+    with pytest.raises(ValueError, match="count"):
+        R.held_out(table, "uphill", "bioloid", 4, 0, max_steps=12, given=given)

@@ -228,3 +228,20 @@ def test_a_kept_robustness_file_is_judged_by_its_terrain_task(tmp_path, terrain,
                                 "one_at_a_time": []}))
     held = load_robustness(path).held
     assert held.table.full == held.baseline.full == held.family_baseline.full == table_full
+
+
+def test_each_terrains_constant_gaits_are_one_job_that_its_tables_judgements_wait_for(tmp_path):
+    # The constant gaits do not depend on the table: the report walks them once per terrain
+    # (runs/baselines-FAMILY/TERRAIN.json) and every held-out judgement reads that file.
+    from bipedq.report.runs import jobs_of
+    jobs = {j.key: j for j in jobs_of(SCHEDULE, tmp_path)}
+    baselines = {k for k in jobs if k.startswith("baselines:")}
+    assert baselines == {f"baselines:{t}" for t in set(TABLE_RUNS.values())}
+    judged = [j for k, j in jobs.items() if k.startswith("robustness:")]
+    assert len(judged) == len(TABLE_RUNS) * SCHEDULE.seeds
+    for j in judged:
+        run = j.key.split(":", 1)[1]
+        terrain = TABLE_RUNS[run.split("/")[0]]
+        assert set(j.deps) == {run, f"baselines:{terrain}"}
+        assert j.reads == (f"baselines-bioloid/{terrain}.json",)
+        assert jobs[f"baselines:{terrain}"].arg[0] == j.reads[0]

@@ -6,7 +6,9 @@ only part of the report that trains or walks the simulator).
 Runs live under runs/report-{full,quick}[-FAMILY]/<experiment>/seed<k>/; a finished run found
 there is reused, an unfinished one resumed, so a report can be re-drawn without retraining. A
 table's held-out evaluation is kept beside it (robustness-FAMILY.json) and redone only when the
-table, the family file or the evaluation's settings change.
+table, the family file or the evaluation's settings change. The constant gaits it is judged
+beside do not depend on the table: they are walked once per terrain, for every table of it
+(baselines-FAMILY/TERRAIN.json).
 """
 from __future__ import annotations
 
@@ -100,9 +102,17 @@ def plan(schedule: Schedule, runs: Path) -> tuple[list, list]:
 
 
 def robustness_plan(schedule: Schedule, runs: Path) -> list[tuple]:
-    """One held-out evaluation job per table: (run dir, terrain, family, count, seed)."""
-    return [(str(run_dir(runs, name, seed)), terrain, schedule.judged_on, ROBUSTNESS_ROBOTS, ROBUSTNESS_SEED)
+    """One held-out evaluation job per table: (run dir, terrain, family, count, seed, its
+    terrain's baselines file)."""
+    return [(str(run_dir(runs, name, seed)), terrain, schedule.judged_on, ROBUSTNESS_ROBOTS, ROBUSTNESS_SEED,
+             str(baselines_file(runs, schedule.judged_on, terrain)))
             for seed in range(schedule.seeds) for name, terrain in TABLE_RUNS.items()]
+
+
+def baselines_plan(schedule: Schedule, runs: Path) -> list[tuple]:
+    """One baselines job per terrain the tables are judged on: (file, terrain, family, count, seed)."""
+    return [(str(baselines_file(runs, schedule.judged_on, terrain)), terrain, schedule.judged_on,
+             ROBUSTNESS_ROBOTS, ROBUSTNESS_SEED) for terrain in dict.fromkeys(TABLE_RUNS.values())]
 
 
 def _episodes_done(out: Path) -> int:
@@ -151,41 +161,101 @@ def _walk_dict(r) -> dict:
             "crossed": bool(r.crossed)}
 
 
-def _robustness_job(args: tuple, progress=None) -> tuple[str, float]:
-    """One table on the held-out robots and one parameter at a time, beside the constant gait
-    (bipedq.robustness), kept in DIR/robustness-FAMILY.json. Returns (file, wall s; 0 if the
+def _walks_dict(w) -> dict:
+    return {"name": w.name, "max_steps": w.max_steps, "steps": list(map(int, w.steps)),
+            "distance_m": list(map(float, w.distance_m)), "crossed": list(map(bool, w.crossed))}
+
+
+def baselines_file(runs: Path, family: str, terrain: str) -> Path:
+    return Path(runs) / f"baselines-{Path(family).stem}" / f"{terrain}.json"
+
+
+def _baselines_key(terrain: str, family: str, count: int, seed: int) -> dict:
+    from bipedq.learners import common
+    fam = common.load_robot_family(family)
+    return {"version": ROBUSTNESS_VERSION, "family": fam.name,
+            "family_sha256": hashlib.sha256(Path(fam.source).read_bytes()).hexdigest(),
+            "terrain": terrain, "count": count, "seed": seed}
+
+
+def _baselines_job(args: tuple, progress=None) -> tuple[str, float]:
+    """The constant gaits every table on a terrain is judged beside (bipedq.robustness.baselines,
+    and the nominal robot's best constant on the nominal robot), walked once for all the
+    terrain's tables into runs/baselines-FAMILY/TERRAIN.json. Returns (file, wall s; 0 if the
     file was current)."""
     from bipedq import robustness
-    from bipedq.evaluate import constant_policy, evaluate_table, load_table, walk
+    from bipedq.evaluate import constant_policy, walk
     from bipedq.learners import common
-    out, terrain, family, count, seed = args
-    path = robustness_file(out, family)
-    key = _robustness_key(out, terrain, family, count, seed)
-    if path.exists():
-        try:
-            if json.loads(path.read_text()).get("key") == key:
-                return str(path), 0.0
-        except json.JSONDecodeError:
-            pass
+    path, terrain, family, count, seed = args
+    path = Path(path)
+    key = _baselines_key(terrain, family, count, seed)
+    if _read_keyed(path, key) is not None:
+        return str(path), 0.0
     t0 = time.perf_counter()
-    table = load_table(out)
-    held = robustness.held_out(table, terrain, family, count, seed)
-    action, sweep = robustness.one_at_a_time(table, terrain, family)
-    if action != held.constant_action:
-        raise RuntimeError(f"{out}: held_out and one_at_a_time chose constant actions "
-                           f"{held.constant_action} and {action}")
-    base_nominal = walk(constant_policy(action), common.make_env(terrain), terrain, 0)
-    walks = lambda w: {"name": w.name, "max_steps": w.max_steps, "steps": list(map(int, w.steps)),   # noqa: E731
-                       "distance_m": list(map(float, w.distance_m)), "crossed": list(map(bool, w.crossed))}
-    data = {"key": key, "constant_action": int(action), "family_action": int(held.family_action),
-            "nominal": {"table": _walk_dict(evaluate_table(table, terrain, seed=0)),
-                        "baseline": _walk_dict(base_nominal)},
-            "held_out": {"table": walks(held.table), "baseline": walks(held.baseline),
-                         "family_baseline": walks(held.family_baseline)},
-            "one_at_a_time": [dataclasses.asdict(r) for r in sweep]}
+    b = robustness.baselines(terrain, family, count, seed)
+    nominal = walk(constant_policy(b.constant_action), common.make_env(terrain), terrain, 0)
+    data = {"key": key, "constant_action": b.constant_action, "family_action": b.family_action,
+            "nominal": _walk_dict(nominal), "held_out": _walks_dict(b.held_out),
+            "family_held_out": _walks_dict(b.family_held_out), "extremes": b.extremes}
+    _write_json(path, data)
+    return str(path), time.perf_counter() - t0
+
+
+def _read_keyed(path: Path, key: dict) -> dict | None:
+    """A report file's contents if it exists and was written for `key`, else None."""
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    return data if data.get("key") == key else None
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1))
     tmp.replace(path)
+
+
+def _load_baselines(path: Path, terrain: str, family: str, count: int, seed: int):
+    """(bipedq.robustness.Baselines, the constant's nominal walk as a dict) from a
+    _baselines_job file, walking it first where it is missing or out of date."""
+    from bipedq import robustness
+    _baselines_job((str(path), terrain, family, count, seed))
+    d = json.loads(Path(path).read_text())
+    crossing = task.crossing_task(terrain)
+    walks = {k: robustness.Walks(**d[k], crossing=crossing) for k in ("held_out", "family_held_out")}
+    b = robustness.Baselines(terrain, d["key"]["family"], count, seed, walks["held_out"].max_steps,
+                             d["constant_action"], d["family_action"], walks["held_out"],
+                             walks["family_held_out"], [tuple(e) for e in d["extremes"]])
+    return b, d["nominal"]
+
+
+def _robustness_job(args: tuple, progress=None) -> tuple[str, float]:
+    """One table on the held-out robots and one parameter at a time, beside the constant gait
+    (bipedq.robustness; the constant gaits' walks from the terrain's baselines file), kept in
+    DIR/robustness-FAMILY.json. Returns (file, wall s; 0 if the file was current)."""
+    from bipedq import robustness
+    from bipedq.evaluate import evaluate_table, load_table
+    out, terrain, family, count, seed, baselines_path = args
+    path = robustness_file(out, family)
+    key = _robustness_key(out, terrain, family, count, seed)
+    if _read_keyed(path, key) is not None:
+        return str(path), 0.0
+    t0 = time.perf_counter()
+    table = load_table(out)
+    given, base_nominal = _load_baselines(Path(baselines_path), terrain, family, count, seed)
+    held = robustness.held_out(table, terrain, family, count, seed, given=given)
+    action, sweep = robustness.one_at_a_time(table, terrain, family, given=given)
+    data = {"key": key, "constant_action": int(action), "family_action": int(held.family_action),
+            "nominal": {"table": _walk_dict(evaluate_table(table, terrain, seed=0)),
+                        "baseline": base_nominal},
+            "held_out": {"table": _walks_dict(held.table), "baseline": _walks_dict(held.baseline),
+                         "family_baseline": _walks_dict(held.family_baseline)},
+            "one_at_a_time": [dataclasses.asdict(r) for r in sweep]}
+    _write_json(path, data)
     return str(path), time.perf_counter() - t0
 
 
@@ -246,10 +316,15 @@ def jobs_of(schedule: Schedule, runs: Path, train_runs: bool = True) -> list:
             out.append(Job(rel(run), _job, (cfg, rel(run)), deps=tuple(cfg["experiences"]),
                            reads=tuple(f"{d}/table.bin" for d in cfg["experiences"]), writes=rel(run),
                            work=cfg["episodes"], work_done=min(done, cfg["episodes"]), complete=complete))
+    for args in baselines_plan(schedule, runs):
+        file = rel(args[0])
+        out.append(Job("baselines:" + args[1], _baselines_job, (file, *args[1:]),
+                       writes=Path(file).parent.as_posix()))
     for args in robustness_plan(schedule, runs):
-        run = rel(args[0])
-        out.append(Job("robustness:" + run, _robustness_job, (run, *args[1:]),
-                       deps=(run,) if train_runs else (), writes=run))
+        run, file = rel(args[0]), rel(args[-1])
+        deps = ((run,) if train_runs else ()) + ("baselines:" + args[1],)
+        out.append(Job("robustness:" + run, _robustness_job, (run, *args[1:-1], file),
+                       deps=deps, reads=(file,), writes=run))
     return out
 
 
