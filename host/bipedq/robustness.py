@@ -132,14 +132,29 @@ def family_constant_scores(terrain: str, family, max_steps: int, count: int = BE
     return tuple(scores)
 
 
+@functools.lru_cache(maxsize=16)
 def best_family_constant(terrain: str, family, max_steps: int, count: int = BEST_FAMILY_CONSTANT_ROBOTS,
                          sim: str = "sim2d") -> int:
     """The paradigm action that, held constant, walks best on `count` selection robots of the
-    family (the lower action on a tie). 30, not 10: on bioloid's flat ground 10 robots pick
-    E_short, 30 pick SE_short, which walks 47 of the 50 held-out robots to E_short's 41 (the
-    slopes pick the same with 10, 20 or 30)."""
-    scores = family_constant_scores(terrain, family, max_steps, count, sim)
-    return max(range(len(scores)), key=lambda a: (*scores[a], -a))
+    family (the lower action on a tie), the order of family_constant_scores(). 30, not 10: on
+    bioloid's flat ground 10 robots pick E_short, 30 pick SE_short, which walks 47 of the 50
+    held-out robots to E_short's 41 (the slopes pick the same with 10, 20 or 30). An action
+    stops being walked once it has failed on more robots than the best so far, when it can no
+    longer pass it: the same choice as walking every robot, in about half the walks."""
+    env = common.make_env(terrain, sim=sim)
+    robots = family.selection(count)
+    best, best_key = 0, None
+    for a in range(common.ACTIONS):
+        w = Walks("", max_steps, crossing=task.crossing_task(terrain))
+        for robot in robots:
+            w.add(walk(constant_policy(a), env, terrain, 0, max_steps, robot=robot))
+            if best_key is not None and w.count - w.full > count - best_key[0]:
+                break
+        if w.count == count:
+            key = (w.full, float(np.mean(w.distance_m)))
+            if best_key is None or key > best_key:      # a tie keeps the lower action
+                best, best_key = a, key
+    return best
 
 
 BLEND_SHARES = (0.25, 0.5, 0.75)    # how far toward another action a blend goes

@@ -355,3 +355,16 @@ def test_a_tables_judgement_is_the_same_from_baselines_walked_once_for_every_tab
             == R.one_at_a_time(table, "uphill", "bioloid", 12))
     with pytest.raises(ValueError, match="count"):
         R.held_out(table, "uphill", "bioloid", 4, 0, max_steps=12, given=given)
+
+
+@pytest.mark.parametrize("terrain, steps", [("flat", 60), ("seesaw", 100)])
+def test_the_family_constant_is_the_best_of_every_action_walked_on_every_robot(terrain, steps):
+    # best_family_constant stops walking an action once it cannot pass the best: the choice
+    # is family_constant_scores()'s argmax all the same (crossings on the seesaw).
+    from bipedq import robustness as R
+    family = common.load_robot_family("bioloid")
+    count = 6
+    scores = R.family_constant_scores(terrain, family, steps, count)
+    best = max(range(16), key=lambda a: (*scores[a], -a))
+    assert R.best_family_constant(terrain, family, steps, count) == best
+    assert len({s[0] for s in scores}) > 1, "the actions differ on these robots: the test can fail"
