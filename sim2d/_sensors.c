@@ -156,3 +156,29 @@ int32_t sim2d_walk(sim2d_model *m, int32_t cycles, int32_t stop_at_fall)
     m->noise_z = rows;
     return k;
 }
+
+/* The 18 goals (AX-12 counts, servo ID order), as BipedModel.set_goals' Python loop sets them:
+ * each goal that differs from the last turns its joint in every plane that has the servo to
+ * sim2d.robot.joint_angle_rad (sign * ((count + offset) - centre) * rad per count, in that
+ * order). Returns -1, or the first changed goal outside 0..1023: the goals before it are set
+ * then, and the last goals kept as they were, as the Python loop leaves them. */
+int32_t sim2d_set_goals(sim2d_model *m, const int32_t *goals)
+{
+    for (int32_t i = 0; i < 18; i++) {
+        const int32_t g = goals[i];
+        if (g == m->goals[i]) continue;
+        if (g < 0 || g > 1023) return i;
+        for (int32_t k = 0; k < m->servo_planes[i]; k++) {
+            const sim2d_servo *s = &m->servo[i][k];
+            const double q = s->sign * (((double)g + s->offset_counts) - m->centre_count) * m->rad_per_count;
+            if (s->band) {
+                m->set_limit_min(s->joint, q - s->half_play_rad);
+                m->set_limit_max(s->joint, q + s->half_play_rad);
+            } else {
+                m->set_gear_phase(s->joint, q);
+            }
+        }
+    }
+    for (int32_t i = 0; i < 18; i++) m->goals[i] = goals[i];
+    return -1;
+}

@@ -6,6 +6,15 @@ typedef struct { int num; int max; uintptr_t *arr; } pm_ints; /* pymunk pmIntArr
 typedef void (*space_step_fn)(void *space, double dt);
 typedef void (*space_each_fn)(void *space, void *iter, void *data);
 typedef void (*set_anchor_fn)(void *constraint, vec2 anchor);
+typedef void (*set_angle_fn)(void *constraint, double angle);
+
+/* One servo's joint in one plane (sim2d.model.Plane.servo): a GearJoint whose phase is the
+ * goal angle, or (band) a RotaryLimitJoint whose min..max is the goal -+ half_play_rad. */
+typedef struct {
+    void *joint;
+    int32_t band;
+    double sign, offset_counts, half_play_rad;
+} sim2d_servo;
 
 typedef struct {
     void *space;
@@ -35,8 +44,14 @@ typedef struct {
     double pitch_offset_rad, cdeg_per_rad;
     int32_t min_support_load_mN, fall_tilt_cdeg;   /* the fall rule of sim2d.model.fallen_by_registers */
     int32_t forces_mN[8], pitch[2], roll[2];
+    set_angle_fn set_gear_phase, set_limit_min, set_limit_max;
+    double centre_count, rad_per_count;
+    int32_t servo_planes[18];   /* planes servo i moves: 0, 1 or 2 (sagittal first) */
+    sim2d_servo servo[18][2];
+    int32_t goals[18];          /* the goals the joints were last set to (AX-12 counts) */
 } sim2d_model;
 
 void sim2d_registers(sim2d_model *m);
 void sim2d_period(sim2d_model *m);
 int32_t sim2d_walk(sim2d_model *m, int32_t cycles, int32_t stop_at_fall);
+int32_t sim2d_set_goals(sim2d_model *m, const int32_t *goals);

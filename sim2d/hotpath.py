@@ -23,7 +23,8 @@ class CHotPath:
     period k's of a walk(), row 0 a single period's; read in place."""
 
     def __init__(self, planes, ankle_pivots, lateral_length_m, leg_rows, robot, noise_z,
-                 pitch_offset_rad: float, substeps: int, dt_s: float, cdeg_per_rad: float):
+                 pitch_offset_rad: float, substeps: int, dt_s: float, cdeg_per_rad: float,
+                 servos=(), goals=(), centre_count: float = 512, rad_per_count: float = 0.0):
         self.ffi, self.lib = _ACCEL
         ffi = self.ffi
         ptr = lambda address, kind="void *": ffi.cast(kind, address)  # noqa: E731
@@ -64,9 +65,25 @@ class CHotPath:
         m.saturated_mN = P.BUS_FORCE_SATURATED_MN
         m.pitch_offset_rad = pitch_offset_rad
         m.cdeg_per_rad = cdeg_per_rad
+        m.set_gear_phase = ptr(f["set_gear_phase"], "set_angle_fn")
+        m.set_limit_min = ptr(f["set_limit_min"], "set_angle_fn")
+        m.set_limit_max = ptr(f["set_limit_max"], "set_angle_fn")
+        m.centre_count, m.rad_per_count = centre_count, rad_per_count
+        # servos: per servo index, its (pymunk_batch.ServoGoal, sign, offset counts) in each
+        # plane that has it, sagittal first; goals: the counts the joints were built at
+        for i, planes_of_servo in enumerate(servos):
+            m.servo_planes[i] = len(planes_of_servo)
+            for k, (goal, sign, offset_counts) in enumerate(planes_of_servo):
+                c = m.servo[i][k]
+                c.joint = ptr(goal.c_pointer)
+                c.band = int(goal.band)
+                c.sign, c.offset_counts, c.half_play_rad = sign, offset_counts, goal.half_play_rad
+        m.goals = list(goals) or [0] * len(m.goals)
+        self._goals = ffi.new("int32_t[]", len(m.goals))
         self.m = m
         # the spaces, buffers and joints the struct points into live as long as it
-        self.keep = ([pl[0] for pl in planes], list(ankle_pivots))
+        self.keep = ([pl[0] for pl in planes], list(ankle_pivots),
+                     [g for planes_of_servo in servos for g, _, _ in planes_of_servo])
         self.read_noise_from(noise_z)
 
     def read_noise_from(self, noise_z) -> None:
@@ -85,6 +102,12 @@ class CHotPath:
         """Up to `cycles` periods (period k's noise from row k), stopping after a fall unless
         told not to: the periods run."""
         return self.lib.sim2d_walk(self.m, cycles, int(stop_at_fall))
+
+    def set_goals(self, goals: list[int]) -> int:
+        """BipedModel.set_goals' loop in one call (sim2d_set_goals): -1, or the index of the
+        first changed goal outside 0..1023."""
+        self._goals[0:len(goals)] = goals
+        return self.lib.sim2d_set_goals(self.m, self._goals)
 
     def registers(self):
         """(forces8_mN, pitch2_cdeg, roll2_cdeg) as of the last period."""

@@ -483,6 +483,12 @@ class BipedModel:
         old, goals = self.goals, list(goals)
         if old == goals:
             return  # the virtual robot sends one goal set a cycle, the same for a whole phase
+        if self._c is not None:     # the loop below in one C call (sim2d_set_goals)
+            bad = self._c.set_goals(goals)
+            if bad >= 0:
+                raise ValueError(f"goal position of servo {bad + 1} out of 0..1023: {goals[bad]}")
+            self.goals = goals
+            return
         setters = self._servo_goal_setters
         for i, g in enumerate(goals):
             if g != old[i]:
@@ -650,9 +656,12 @@ class BipedModel:
     def _c_hot_path(self) -> hotpath.CHotPath:
         planes = [(pl.batched, pl._foot_rows, pl._foot_id_pair, pl.sole_half_m)
                   for pl in (self.sag, self.lat)]
+        servos = [[(pl._goal_setters[i], pl.servos[i][0].sign, self.robot.servos[i].offset_counts)
+                   for pl in (self.sag, self.lat) if i in pl.servos] for i in range(P.ROBOT_SERVO_COUNT)]
         return hotpath.CHotPath(planes, self._lateral_ankle_anchors, self._lateral_lengths,
                                 self._leg_rows, self.robot, self._noise_z, self.terrain.pitch_offset_rad(),
-                                self.physics.substeps, self.physics.physics_dt_s, _CDEG_PER_RAD)
+                                self.physics.substeps, self.physics.physics_dt_s, _CDEG_PER_RAD,
+                                servos, self.goals, B.CENTRE_COUNT, B.RAD_PER_COUNT)
 
 
 def control_cycle(model: BipedModel, goals: list[int] | tuple[int, ...]):

@@ -21,7 +21,8 @@ reason:
   lateral leg's length, each period) without the property's wrapper;
 - `GearJoint._constraint` / `RotaryLimitJoint._constraint` with `cpGearJointSetPhase` /
   `cpRotaryLimitJointSetMin` and `Max`: a servo's new goal (about 11 servos a gait phase)
-  without the properties' wrappers and pymunk's typing __setattr__.
+  without the properties' wrappers and pymunk's typing __setattr__; _sensors.c's
+  sim2d_set_goals calls the same three by address.
 """
 from __future__ import annotations
 
@@ -140,6 +141,15 @@ class ServoGoal:
         self.half_play_rad = half_play_rad
         self.set = self._set_phase if isinstance(joint, pymunk.GearJoint) else self._set_band
 
+    @property
+    def band(self) -> bool:
+        """True for a RotaryLimitJoint's band, False for a GearJoint's phase."""
+        return self.set == self._set_band
+
+    @property
+    def c_pointer(self) -> int:
+        return address(self._ptr)
+
     def _set_phase(self, goal_rad: float) -> None:
         _set_gear_phase(self._ptr, goal_rad)
 
@@ -154,4 +164,7 @@ def c_functions() -> dict[str, int]:
             "each_body": address(ffi.addressof(lib, "cpSpaceEachBody")),
             "each_arbiter": address(ffi.addressof(lib, "cpSpaceEachCachedArbiter")),
             "set_anchor_a": address(ffi.addressof(lib, "cpPivotJointSetAnchorA")),
+            "set_gear_phase": address(ffi.addressof(lib, "cpGearJointSetPhase")),
+            "set_limit_min": address(ffi.addressof(lib, "cpRotaryLimitJointSetMin")),
+            "set_limit_max": address(ffi.addressof(lib, "cpRotaryLimitJointSetMax")),
             "body_iter": address(_BODY_ITER), "arb_iter": address(_ARB_ITER)}

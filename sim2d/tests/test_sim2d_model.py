@@ -20,7 +20,10 @@ from sim2d.robot import NOMINAL
      .replace("force_quantum_mN", 20)),
     ("flat", NOMINAL.replace("sensors.gain", [0.9, 1.1, 1.0, 0.95, 1.05, 1.0, 0.8, 1.2])
      .replace("sensors.offset_mN", [-50.0, 0, 0, 0, 0, 0, 0, 70.0])),
-    ("downhill", NOMINAL)])
+    ("downhill", NOMINAL),
+    # calibration offsets and gear backlash: each servo's goal angle and dead band, set in C
+    ("uphill", NOMINAL.replace("servos.offset_counts", [3.0, -2.5, 0.5] + [1.0, -1.0] * 7 + [2.0])
+     .replace("servos.backlash_counts", 2.0))])
 def test_the_c_hot_path_and_the_python_path_give_bit_identical_runs(terrain, robot):
     runs = []
     for accelerated in (True, False):
@@ -159,3 +162,17 @@ def test_the_unmodelled_servos_move_at_no_load_speed_however_seldom_they_are_rea
     assert model.present_unmodelled == present
     positions = model.present_positions()
     assert [positions[i] for i in sorted(present)] == [int(round(present[i])) for i in sorted(present)]
+
+
+@pytest.mark.parametrize("accelerated", [True, False] if hotpath.AVAILABLE else [False])
+def test_a_goal_out_of_range_is_refused_by_name_and_the_goals_before_it_are_kept(accelerated):
+    m = BipedModel("flat", accelerated=accelerated)
+    goals = list(P.GAIT_STAND_POSE)
+    goals[4] += 5
+    goals[9] = 1024
+    with pytest.raises(ValueError, match="servo 10 out of 0..1023: 1024"):
+        m.set_goals(goals)
+    assert m.goals == list(P.GAIT_STAND_POSE), "a refused goal set is not the model's goals"
+    goals[9] = P.GAIT_STAND_POSE[9]
+    m.set_goals(goals)
+    assert m.goals == goals
