@@ -76,11 +76,8 @@ class RobotFamily:
 
     def draw(self, rng: np.random.Generator) -> RobotParams:
         """One robot: every range drawn in file order (the same rng state, the same robot)."""
-        robot = NOMINAL
-        for r in self.ranges:
-            u = rng.random(r.count())
-            robot = robot.replace(r.path, r.values(NOMINAL.get(r.path), u))
-        return robot
+        changes = [(r.path, r.values(NOMINAL.get(r.path), rng.random(r.count()))) for r in self.ranges]
+        return NOMINAL.replaced(changes)
 
     def robot(self, tag: int, seed: int, index: int) -> RobotParams:
         return self.draw(np.random.default_rng([tag, seed, index]))

@@ -158,13 +158,13 @@ class Plane:
         of mass com_m along it and com_across_m across it."""
         mass, length = link.mass_kg, link.length_m
         moment = pymunk.moment_for_box(mass, (width, length)) + B.SERVO_ARMATURE_KG_M2
-        b = pymunk.Body(mass, moment)
+        b = PB.Body(mass, moment)
         b.center_of_gravity = (0.0, cog_sign * length / 2)
         b.position = origin
         b.angle = angle
         self.space.add(b)
         if collide:  # the torso: lets a fallen robot lie on the ground
-            box = pymunk.Poly(b, [(-width / 2, 0), (width / 2, 0), (width / 2, cog_sign * length),
+            box = PB.Poly(b, [(-width / 2, 0), (width / 2, 0), (width / 2, cog_sign * length),
                                   (-width / 2, cog_sign * length)])
             box.filter = pymunk.ShapeFilter(group=1, categories=T.CAT_ROBOT)
             box.friction = 0.8
@@ -180,7 +180,7 @@ class Plane:
     def foot(self, name, angle, ankle, sole_half):
         foot = self.robot.foot
         moment = pymunk.moment_for_box(foot.mass_kg, (2 * sole_half, 0.02)) + B.SERVO_ARMATURE_KG_M2
-        b = pymunk.Body(foot.mass_kg, moment)
+        b = PB.Body(foot.mass_kg, moment)
         b.center_of_gravity = (0.0, -foot.com_m)
         b.position = ankle
         b.angle = angle
@@ -205,16 +205,16 @@ class Plane:
         bottom = -self.robot.foot.length_m
         rise = self._sole_rise_m()
         if rise <= 0.0:
-            return [pymunk.Circle(foot, CORNER_RADIUS_M, (x, bottom + CORNER_RADIUS_M))
+            return [PB.Circle(foot, CORNER_RADIUS_M, (x, bottom + CORNER_RADIUS_M))
                     for x in (-sole_half + CORNER_RADIUS_M, sole_half - CORNER_RADIUS_M)]
         radius = sole_half ** 2 / (2 * rise)   # arc through the middle and edges
         xs = np.linspace(-sole_half, sole_half, SOLE_ARC_VERTICES)
         arc = [(float(x), bottom + radius - math.sqrt(radius * radius - x * x)) for x in xs]
         top = bottom + B.FOOT_THICKNESS_M
-        return [pymunk.Poly(foot, arc + [(sole_half, top), (-sole_half, top)])]
+        return [PB.Poly(foot, arc + [(sole_half, top), (-sole_half, top)])]
 
     def pivot(self, a: str, b: str, anchor_a, anchor_b) -> pymunk.PivotJoint:
-        j = pymunk.PivotJoint(self.bodies[a], self.bodies[b], anchor_a, anchor_b)
+        j = PB.PivotJoint(self.bodies[a], self.bodies[b], anchor_a, anchor_b)
         j.error_bias = JOINT_ERROR_LEFT_PER_S
         self.space.add(j)
         return j
@@ -229,15 +229,15 @@ class Plane:
         q = joint_angle_rad(robot, joint, count)
         play = backlash_rad(robot, joint) / 2
         if play > 0:
-            j = pymunk.RotaryLimitJoint(parent, child, q - play, q + play)
+            j = PB.RotaryLimitJoint(parent, child, q - play, q + play)
         else:
-            j = pymunk.GearJoint(parent, child, q, 1.0)
+            j = PB.GearJoint(parent, child, q, 1.0)
         j.max_force = spec.stall_torque_nm
         j.max_bias = spec.no_load_speed_rad_s
         j.error_bias = servo_error_left_per_s(robot, joint)
         self.space.add(j)
         if spec.damping_nm_s_rad > 0:  # a spring of zero stiffness: torque = -c * relative speed
-            self.space.add(pymunk.DampedRotarySpring(parent, child, 0.0, 0.0, spec.damping_nm_s_rad))
+            self.space.add(PB.DampedRotarySpring(parent, child, 0.0, 0.0, spec.damping_nm_s_rad))
         self.servos[joint.index] = (joint, j)
         self._goal_setters[joint.index] = PB.ServoGoal(j, play)
 

@@ -23,6 +23,9 @@ reason:
   `cpRotaryLimitJointSetMin` and `Max`: a servo's new goal (about 11 servos a gait phase)
   without the properties' wrappers and pymunk's typing __setattr__; _sensors.c's
   sim2d_set_goals calls the same three by address.
+
+It also holds sim2d's bodies, shapes and joints: pymunk's own classes, without the Python-level
+__setattr__ their typing mixin adds to every attribute set (Body, Segment, ... below).
 """
 from __future__ import annotations
 
@@ -48,6 +51,46 @@ _set_gear_phase = lib.cpGearJointSetPhase
 _set_limit_min, _set_limit_max = lib.cpRotaryLimitJointSetMin, lib.cpRotaryLimitJointSetMax
 _BODY_ITER = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
 _ARB_ITER = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
+
+
+class _SetsDirectly:
+    """pymunk's bodies, shapes and constraints take TypingAttrMixing (there for mypy), which
+    routes every attribute set through a Python __setattr__ that only calls object's: building
+    a model makes some 850 of them, a fifth of its time. sim2d's own set them directly; they
+    are pymunk's objects otherwise."""
+    __setattr__ = object.__setattr__
+
+
+class Body(_SetsDirectly, pymunk.Body):
+    pass
+
+
+class Segment(_SetsDirectly, pymunk.Segment):
+    pass
+
+
+class Poly(_SetsDirectly, pymunk.Poly):
+    pass
+
+
+class Circle(_SetsDirectly, pymunk.Circle):
+    pass
+
+
+class PivotJoint(_SetsDirectly, pymunk.PivotJoint):
+    pass
+
+
+class GearJoint(_SetsDirectly, pymunk.GearJoint):
+    pass
+
+
+class RotaryLimitJoint(_SetsDirectly, pymunk.RotaryLimitJoint):
+    pass
+
+
+class DampedRotarySpring(_SetsDirectly, pymunk.DampedRotarySpring):
+    pass
 
 
 def address(cdata) -> int:

@@ -157,18 +157,39 @@ class RobotParams:
         """A copy with one field changed, by dotted path: 'torso.mass_kg', 'sole.friction',
         'velocity_kept_per_s'; 'servos.X' / 'sensors.X' set X on all 18 servos / 8 sensors
         (value: one number, or one per servo / sensor)."""
-        head, _, rest = path.partition(".")
-        if head not in {f.name for f in dataclasses.fields(self)}:
-            raise KeyError(f"RobotParams has no field {head!r}")
-        current = getattr(self, head)
-        if not rest:
-            return dataclasses.replace(self, **{head: value})
-        if isinstance(current, tuple):
-            values = value if isinstance(value, (list, tuple)) else [value] * len(current)
-            if len(values) != len(current):
-                raise ValueError(f"{path}: {len(current)} values needed, got {len(values)}")
-            return dataclasses.replace(self, **{head: tuple(_set(item, rest, v) for item, v in zip(current, values))})
-        return dataclasses.replace(self, **{head: _set(current, rest, value)})
+        return self.replaced([(path, value)])
+
+    def replaced(self, changes) -> "RobotParams":
+        """replace() of each (path, value) of `changes` in turn, built and checked once (a
+        family draw changes some 20 paths): the same robot as the calls one after another."""
+        fields = {f.name for f in dataclasses.fields(self)}
+        heads: dict[str, list] = {}
+        for path, value in changes:
+            head, _, rest = path.partition(".")
+            if head not in fields:
+                raise KeyError(f"RobotParams has no field {head!r}")
+            heads.setdefault(head, []).append((rest, value))
+        out = {}
+        for head, leaf_changes in heads.items():
+            current, leaves = getattr(self, head), {}
+            for rest, value in leaf_changes:
+                if rest:
+                    leaves[rest] = value
+                else:                       # the whole field: earlier leaf changes are gone
+                    current, leaves = value, {}
+            if leaves and isinstance(current, tuple):
+                items = [{} for _ in current]
+                for rest, value in leaves.items():
+                    values = value if isinstance(value, (list, tuple)) else [value] * len(current)
+                    if len(values) != len(current):
+                        raise ValueError(f"{head}.{rest}: {len(current)} values needed, got {len(values)}")
+                    for kw, v in zip(items, values):
+                        kw[rest] = v
+                current = tuple(_set_all(item, kw) for item, kw in zip(current, items))
+            elif leaves:
+                current = _set_all(current, leaves)
+            out[head] = current
+        return dataclasses.replace(self, **out)
 
     def get(self, path: str):
         """The value at a dotted path (a tuple of values for 'servos.X' / 'sensors.X')."""
@@ -202,10 +223,11 @@ class RobotParams:
         return out
 
 
-def _set(item, name: str, value):
-    if name not in {f.name for f in dataclasses.fields(item)}:
-        raise KeyError(f"{type(item).__name__} has no field {name!r}")
-    return dataclasses.replace(item, **{name: value})
+def _set_all(item, changes: dict):
+    unknown = set(changes) - {f.name for f in dataclasses.fields(item)}
+    if unknown:
+        raise KeyError(f"{type(item).__name__} has no field {sorted(unknown)[0]!r}")
+    return dataclasses.replace(item, **changes)
 
 
 NOMINAL = RobotParams()

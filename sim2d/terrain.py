@@ -16,6 +16,8 @@ import pymunk
 
 from bipedq_core import profile as P
 
+from . import pymunk_batch as PB
+
 TERRAINS = ("flat", "uphill", "downhill", "seesaw")
 # The paper gives "about 5" (Sec. IV, Fig. 12) and "about 2.5" degrees (Sec. IV-A, the two
 # slope simulations). We default to 2.5: it is the figure stated with the simulations the
@@ -102,10 +104,11 @@ def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> None:
         points = [(GROUND_X_M[0], 0.0), (GROUND_X_M[1], 0.0)]
     else:
         points = [(GROUND_X_M[0], 0.0)] + _bump_points(floor) + [(BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
+    ground = pymunk.ShapeFilter(categories=CAT_GROUND)
     for (x0, h0), (x1, h1) in zip(points, points[1:]):
-        seg = pymunk.Segment(space.static_body, (x0, h0 - r), (x1, h1 - r), r)
+        seg = PB.Segment(space.static_body, (x0, h0 - r), (x1, h1 - r), r)
         seg.friction = friction
-        seg.filter = pymunk.ShapeFilter(categories=CAT_GROUND)
+        seg.filter = ground
         space.add(seg)
 
 
@@ -114,14 +117,14 @@ def add_seesaw(space: pymunk.Space) -> tuple[pymunk.Body, float, float]:
     rest = math.radians(SEESAW_REST_DEG)
     half, t = SEESAW_LENGTH_M / 2, SEESAW_THICKNESS_M
     pivot_y = half * math.sin(rest) + t / 2 * math.cos(rest)
-    board = pymunk.Body(SEESAW_MASS_KG, pymunk.moment_for_box(SEESAW_MASS_KG, (2 * half, t)))
+    board = PB.Body(SEESAW_MASS_KG, pymunk.moment_for_box(SEESAW_MASS_KG, (2 * half, t)))
     board.position = (0.0, pivot_y)
     board.angle = rest
     box = pymunk.Poly.create_box(board, (2 * half, t))
     box.friction = GROUND_FRICTION
     box.filter = pymunk.ShapeFilter(categories=CAT_GROUND)
-    pivot = pymunk.PivotJoint(space.static_body, board, (0.0, pivot_y), (0.0, 0.0))
-    spring = pymunk.DampedRotarySpring(space.static_body, board, 0.0,
+    pivot = PB.PivotJoint(space.static_body, board, (0.0, pivot_y), (0.0, 0.0))
+    spring = PB.DampedRotarySpring(space.static_body, board, 0.0,
                                        SEESAW_SPRING_NM_RAD, SEESAW_DAMPING_NMS_RAD)
     space.add(board, box, pivot, spring)
     return board, rest, pivot_y

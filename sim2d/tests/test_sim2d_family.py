@@ -91,6 +91,23 @@ def test_a_robot_is_what_its_parameters_say():
         NOMINAL.replace("torso.mass_kg", -0.1)
 
 
+def test_many_changes_at_once_are_the_same_robot_as_one_after_another():
+    # a family draw builds its robot once (RobotParams.replaced), not once per range
+    changes = [("torso.mass_kg", 1.1), ("servos.offset_counts", [2.0] * 18), ("sensors.gain", 0.9),
+               ("servos.backlash_counts", 1.5), ("servos.offset_counts", [-1.0] * 17 + [3.0]),
+               ("floor.friction", 0.8), ("velocity_kept_per_s", 0.25), ("torso.mass_kg", 1.05)]
+    one_by_one = NOMINAL
+    for path, value in changes:
+        one_by_one = one_by_one.replace(path, value)
+    at_once = NOMINAL.replaced(changes)
+    assert at_once == one_by_one and repr(at_once) == repr(one_by_one)
+    assert at_once.servos[17].offset_counts == 3.0 and at_once.torso.mass_kg == 1.05
+    with pytest.raises(KeyError, match="no field 'mass'"):
+        NOMINAL.replaced([("torso.mass_kg", 1.1), ("torso.mass", 1.0)])
+    with pytest.raises(ValueError, match="torso.mass_kg must be > 0"):
+        NOMINAL.replaced([("torso.mass_kg", -1.0)])
+
+
 def test_a_miscalibrated_servo_reports_its_own_reading_while_the_joint_sits_off():
     off = NOMINAL.replace("servos.offset_counts", [0.0] * 10 + [6.0] + [0.0] * 7)   # hip_pitch_r
     a, b = BipedModel("flat"), BipedModel("flat", robot=off)
