@@ -81,6 +81,25 @@ def test_ktl_on_the_seesaw_writes_a_ktl_table_of_its_experiences(caq_flat, tmp_p
     assert len(log["steps"]) == 20
     table = load_table(tmp_path / "ktl")
     assert table.is_ktl and table.experiences == 2
+    assert list(read_eval_log(tmp_path / "ktl" / "eval.csv")["episode"]) == [0, 20]   # two to choose from
+
+
+def test_ktl_over_one_experience_runs_no_greedy_evaluations_its_policy_being_that_experience(caq_flat, tmp_path):
+    # With one experience every stage picks it: each evaluation would walk the same policy.
+    out, _ = caq_flat
+    cfg = RunConfig("ktl", "seesaw", 8, 0, experiences=[str(out)], robots="bioloid", selection_robots=2,
+                    eval_every=2, hyper={"decay_T": 5.0})
+    train(cfg, tmp_path / "one", progress=False, generation=1)
+    assert len(read_eval_log(tmp_path / "one" / "eval.csv")["episode"]) == 0
+    assert not (tmp_path / "one" / "finalists.csv").exists()
+    assert len(read_log(tmp_path / "one" / "log.csv")["steps"]) == 8
+    alone, flat = load_table(tmp_path / "one"), load_table(out)
+    from bipedq.evaluate import greedy_env_action
+    for stage in range(3):
+        for phase, state in [(2, 40), (5, 31), (7, 50)]:
+            obs = {"phase": phase, "state": state, "stage": stage}
+            e, a = greedy_env_action(alone, obs)
+            assert e == 0 and a["action"] == greedy_env_action(flat, obs)[1]["action"]
 
 
 def test_ctrl_c_on_the_command_line_leaves_a_resumable_run(tmp_path):

@@ -126,6 +126,13 @@ class KTL:
         self.experiences = experiences
         self.ktl_q = np.zeros((STAGES, len(experiences)))    # Q[stage][experience]
 
+    @property
+    def greedy_is_fixed(self) -> bool:
+        """With one experience every stage picks it, whatever KTL learns: the greedy policy is
+        that experience's table, the same at every episode, so there is nothing for greedy
+        evaluations to choose between (trainer.train runs none)."""
+        return len(self.experiences) == 1
+
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:
         phase, state, stage = int(obs["phase"]), int(obs["state"]), int(obs["stage"])
         e, explored = choose(self.ktl_q[stage], episode, self.config.decay_T, rng, greedy_only)

@@ -528,7 +528,8 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     seconds since 1970, so a newer table always has a higher generation (the robot refuses to
     replace its table with an older or equal one); the table's body is the same for the same
     run either way. greedy_evals=False (training on a robot, where each evaluation would be an
-    episode on it): no eval.csv rows, and table.bin holds the last policy.
+    episode on it), and for a learner whose greedy policy is fixed (KTL over one experience:
+    every evaluation the same policy): no eval.csv rows, and table.bin holds the last policy.
     learner_factory: RunConfig -> learner, for a variant of a learner (scripts/caq_variants.py);
     default make_learner."""
     cfg.validate()
@@ -536,6 +537,8 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     ckpt, log_path, table_path = out / "checkpoint.npz", out / "log.csv", out / "table.bin"
     eval_path = out / "eval.csv"
     learner = (learner_factory or make_learner)(cfg)
+    # a policy that cannot change (KTL over one experience) is the same at every evaluation
+    greedy_evals = greedy_evals and not getattr(learner, "greedy_is_fixed", False)
     done, spent_before = 0, 0.0
     finalists = Finalists(cfg.finalists if cfg.robots else 1)
     selection_falls = None      # per selection robot, the evaluations so far that fell on it
