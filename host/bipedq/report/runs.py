@@ -130,7 +130,7 @@ def _job(args: tuple[dict, str], progress=None) -> tuple[str, float]:
         return out, 0.0
     resume = (out_path / "checkpoint.npz").exists()
     if progress is None:
-        train(cfg, out_path, resume=resume, progress=False)
+        s = train(cfg, out_path, resume=resume, progress=False)
     else:
         from bipedq.sweep.jobs import watch_run
         from bipedq.sweep.executor import Interrupted
@@ -138,6 +138,8 @@ def _job(args: tuple[dict, str], progress=None) -> tuple[str, float]:
             s = train(cfg, out_path, resume=resume, progress=False)
         if s.interrupted:
             raise Interrupted(f"checkpoint saved at episode {s.episodes_done}")
+    if cfg.algo != "ktl" and not s.interrupted:
+        last_policy_steps(out_path)         # the report's frozen last policy, walked here in the pool
     return out, time.perf_counter() - t0
 
 
@@ -391,22 +393,31 @@ def _greedy_eval(runs: Path, name: str, seeds: int, terrain: str) -> list:
     return [evaluate_table(load_table(run_dir(runs, name, s)), terrain, seed=0) for s in range(seeds)]
 
 
-def _last_policy_steps(runs: Path, name: str, seed: int, terrain: str) -> tuple[float, float]:
+def last_policy_steps(out: Path) -> tuple[float, float]:
     """Mean steps of a run's last learner (its checkpoint, not table.bin), frozen, over
     LAST_POLICY_EPISODES fresh episodes: (greedy as the firmware runs it, exploring as in
     training at the run's last epsilon with CAQ's sampled bias). Separates what the policy
-    knows from what its exploration costs."""
+    knows from what its exploration costs. Walked once per checkpoint (the training job walks
+    it, in the pool), kept in DIR/last_policy.json."""
     from bipedq.learners import common, trainer
-    meta, arrays = trainer.read_checkpoint(run_dir(runs, name, seed) / "checkpoint.npz")
+    out = Path(out)
+    ckpt = out / "checkpoint.npz"
+    key = {"checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(), "episodes": LAST_POLICY_EPISODES}
+    kept = _read_keyed(out / "last_policy.json", key)
+    if kept is not None:
+        return kept["greedy_steps"], kept["exploring_steps"]
+    meta, arrays = trainer.read_checkpoint(ckpt)
     cfg = trainer.RunConfig(**meta["config"])
     learner = trainer.make_learner(cfg)
     learner.load_arrays(arrays)
-    env, after = common.make_env(terrain, cfg.reward_lambda), int(meta["episodes_done"])
+    env, after = common.make_env(cfg.terrain, cfg.reward_lambda), int(meta["episodes_done"])
     episodes = range(after, after + LAST_POLICY_EPISODES)
-    greedy = [common.evaluate_greedy(env, learner, e, seed, cfg.steps_per_episode).steps for e in episodes]
-    trained = [common.run_episode(env, learner, e, seed, cfg.steps_per_episode, learn=False).steps
+    greedy = [common.evaluate_greedy(env, learner, e, cfg.seed, cfg.steps_per_episode).steps for e in episodes]
+    trained = [common.run_episode(env, learner, e, cfg.seed, cfg.steps_per_episode, learn=False).steps
                for e in episodes]
-    return float(np.mean(greedy)), float(np.mean(trained))
+    steps = float(np.mean(greedy)), float(np.mean(trained))
+    _write_json(out / "last_policy.json", {"key": key, "greedy_steps": steps[0], "exploring_steps": steps[1]})
+    return steps
 
 
 def fixed_switches(runs: Path, seed: int) -> list[tuple[int, ...]]:
@@ -436,8 +447,7 @@ def load(schedule: Schedule, runs: Path) -> RunData:
     greedy = {n: _greedy_eval(runs, n, seeds, t) for n, (_, t) in CAQ_EXPERIMENTS.items()}
     for n in SEESAW_RUNS:
         greedy[n] = _greedy_eval(runs, n, seeds, "seesaw")
-    last = {n: [_last_policy_steps(runs, n, s, t) for s in range(seeds)]
-            for n, (_, t) in CAQ_EXPERIMENTS.items()}
+    last = {n: [last_policy_steps(run_dir(runs, n, s)) for s in range(seeds)] for n in CAQ_EXPERIMENTS}
     rob: dict[str, list[TableRobustness]] = {n: [] for n in TABLE_RUNS}
     for args in robustness_plan(schedule, runs):
         path, _ = _robustness_job(args)
