@@ -185,6 +185,41 @@ class BioloidEnv(gym.Env):
         if self._fallen or self._crossed:
             raise RuntimeError(f"the episode has ended ({'fallen' if self._fallen else 'crossed'}): call reset()")
         a, bias = self._parse_action(action)
+        phase = self._walk_phase(a, bias)
+        reward = reward_eq9(self.perception, phase, self.reward_lambda)
+        return self._obs(), reward, self._fallen or self._crossed, False, self._info()
+
+    @property
+    def fallen(self) -> bool:
+        """The episode ended in a fall (info's 'fallen')."""
+        return bool(self._fallen)
+
+    @property
+    def crossed(self) -> bool:
+        """The episode ended at the seesaw's far end (info's 'crossed')."""
+        return bool(self._crossed)
+
+    def walk_fixed(self, policy, max_steps: int) -> tuple[int, float]:
+        """Walk on from reset() with a policy that is fixed for the walk and reads only the
+        phase, the state and the stage: policy(phase, state, stage) -> env action, asked once
+        per (phase, state, stage) the walk meets, until a fall, the seesaw crossed or max_steps
+        phases. The walk step() calls would make, bit for bit, without each phase's observation
+        and info (a greedy evaluation walks millions of phases): (phases walked, Eq. 9 return).
+        Afterwards fallen, crossed and the distance are the env's and its model's."""
+        chosen, steps, total = {}, 0, 0.0
+        while steps < max_steps and not (self._fallen or self._crossed):
+            p = self.perception
+            key = (self.clock.phase, p.state, chain.seesaw_stage(self.registers[1][p.support_foot]))
+            choice = chosen.get(key)
+            if choice is None:
+                choice = chosen[key] = self._parse_action(policy(*key))
+            phase = self._walk_phase(*choice)
+            total += reward_eq9(self.perception, phase, self.reward_lambda)
+            steps += 1
+        return steps, total
+
+    def _walk_phase(self, a: int, bias: tuple[int, ...]) -> int:
+        """One gait phase of paradigm action a and bias (cdeg, rounded): returns the phase."""
         phase = self.clock.phase
         # the gait's frames and cycles, or a start cycle's (GaitTable.start) early in the walk
         frames, phase_cycles, start = self.gait.cycle(self._steps)
@@ -195,10 +230,9 @@ class BioloidEnv(gym.Env):
         for _ in range(ran):
             self.clock.tick()
         self._perceive(registers)
-        reward = reward_eq9(self.perception, phase, self.reward_lambda)
         self._crossed = (self.terrain == "seesaw" and not self._fallen
                          and self.model.distance_m >= T.SEESAW_FINISH_M)
-        return self._obs(), reward, self._fallen or self._crossed, False, self._info()
+        return phase
 
     def render(self):
         if self.render_mode != "rgb_array" or self.model is None:

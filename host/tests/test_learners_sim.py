@@ -387,3 +387,23 @@ def test_the_family_constant_is_the_best_of_every_action_walked_on_every_robot(t
     best = max(range(16), key=lambda a: (*scores[a], -a))
     assert R.best_family_constant(terrain, family, steps, count) == best
     assert len({s[0] for s in scores}) > 1, "the actions differ on these robots: the test can fail"
+
+
+@pytest.mark.parametrize("terrain", ["flat", "seesaw", "uphill"])
+def test_a_greedy_evaluation_through_walk_fixed_is_the_step_by_step_episode(caq_flat, terrain):
+    # evaluate_greedy asks the greedy policy once per (phase, state, stage) and walks without
+    # each step's observation and info (BioloidEnv.walk_fixed): the same episode, bit for bit.
+    from bipedq.learners.ktl import KTL, load_experience
+    from bipedq.learners.trainer import make_learner
+    out, _ = caq_flat
+    caq = make_learner(RunConfig("caq", "flat", 1))
+    caq.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])
+    learners = [caq, KTL([load_experience(out), load_experience(out)])]
+    learners[1].ktl_q[:] = [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
+    env = common.make_env(terrain, robots="bioloid")
+    robots = common.load_robot_family("bioloid").held_out(4)
+    for learner in learners:
+        for k, robot in enumerate(robots + [None]):
+            rng = common.EpisodeDraws(np.random.default_rng([0, k, 2]))
+            stepwise = common._episode(env, learner, k, 0, 60, rng, False, True, robot)
+            assert common.evaluate_greedy(env, learner, k, 0, 60, robot=robot) == stepwise

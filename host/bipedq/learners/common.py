@@ -250,7 +250,25 @@ def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: i
     stream (ties between equal Q values), so evaluating never changes the training run.
     robot: a sim2d.RobotParams to walk (default: the env's own robot, or its family's draw)."""
     rng = EpisodeDraws(np.random.default_rng([seed, episode, 2]))
+    if hasattr(env, "walk_fixed"):       # sim2d's and sim3d's env: the same walk, leaner
+        return _greedy_walk(env, learner, episode, seed, max_steps, rng, robot)
     return _episode(env, learner, episode, seed, max_steps, rng, False, True, robot)
+
+
+def _greedy_walk(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
+                 robot=None) -> EpisodeResult:
+    """_episode's greedy walk through the env's walk_fixed: the greedy policy of DAQ, CAQ and
+    KTL reads only the phase, the state and the stage, draws nothing and does not change within
+    an episode, so it is asked once per (phase, state, stage) the walk meets."""
+    obs, info = reset(env, env_seed(seed, episode), robot)
+    if info.get("fallen", False):        # a robot that fell while settling walks nothing
+        return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
+
+    def policy(phase, state, stage):
+        return learner.act({"phase": phase, "state": state, "stage": stage}, episode, rng, True).env_action
+    steps, total = env.walk_fixed(policy, max_steps)
+    distance = float(env.model.distance_m) if steps else 0.0
+    return EpisodeResult(episode, steps, distance, env.fallen, total, 0, env.crossed, env.robot_id, 0)
 
 
 def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
