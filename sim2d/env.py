@@ -314,5 +314,4 @@ def robot_label(robot: RobotParams, family=None) -> str:
     """'nominal', or '<family or custom>-<8 hex digits of the parameters>'."""
     if robot == NOMINAL:
         return "nominal"
-    import zlib
-    return f"{family.name if family is not None else 'custom'}-{zlib.crc32(repr(robot).encode()):08x}"
+    return f"{family.name if family is not None else 'custom'}-{robot.digest}"

@@ -11,6 +11,8 @@ Units are in the names: m, kg, N m, rad/s, counts (AX-12: 0.29 deg), mN.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import zlib
 from dataclasses import dataclass, field
 
 from bipedq_core import profile as P
@@ -147,6 +149,13 @@ class RobotParams:
             yield "floor.unevenness_m must be >= 0 and bump_spacing_m > 0"
         if abs(self.floor.tilt_deg) > 5:
             yield f"floor.tilt_deg must be within +/-5, not {self.floor.tilt_deg}"
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """8 hex digits of the parameters (crc32 of the repr), worked out once per robot: a
+        family run labels each robot it walks (sim2d.env.robot_label), the same robots again
+        and again."""
+        return f"{zlib.crc32(repr(self).encode()):08x}"
 
     @property
     def total_mass_kg(self) -> float:

@@ -8,6 +8,7 @@ the robot is on the near half, level around the pivot, falling on the far half.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -85,13 +86,18 @@ def slope_for(terrain: str, slope_deg: float | None) -> float:
     return math.radians(deg if terrain == "uphill" else -deg)
 
 
-def _bump_points(floor) -> list[tuple[float, float]]:
+def _bump_points(floor) -> tuple[tuple[float, float], ...]:
     """The uneven floor's surface points (x, height) from BUMPS_START_M on: one every
     floor.bump_spacing_m, heights uniform within +/- unevenness_m / 2, from floor.bumps_seed."""
-    n = int((BUMPS_END_M - BUMPS_START_M) / floor.bump_spacing_m) + 1
-    heights = np.random.default_rng(floor.bumps_seed).uniform(-0.5, 0.5, n) * floor.unevenness_m
+    return _bumps(floor.bump_spacing_m, floor.unevenness_m, floor.bumps_seed)
+
+
+@functools.lru_cache(maxsize=256)     # a family run walks the same robots' floors again and again
+def _bumps(spacing_m: float, unevenness_m: float, seed: int) -> tuple[tuple[float, float], ...]:
+    n = int((BUMPS_END_M - BUMPS_START_M) / spacing_m) + 1
+    heights = np.random.default_rng(seed).uniform(-0.5, 0.5, n) * unevenness_m
     heights[0] = 0.0            # the floor under the standing robot is level
-    return [(BUMPS_START_M + k * floor.bump_spacing_m, float(h)) for k, h in enumerate(heights)]
+    return tuple((BUMPS_START_M + k * spacing_m, float(h)) for k, h in enumerate(heights))
 
 
 def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> None:
@@ -103,7 +109,7 @@ def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> None:
     if floor is None or floor.unevenness_m <= 0 or lateral:
         points = [(GROUND_X_M[0], 0.0), (GROUND_X_M[1], 0.0)]
     else:
-        points = [(GROUND_X_M[0], 0.0)] + _bump_points(floor) + [(BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
+        points = [(GROUND_X_M[0], 0.0), *_bump_points(floor), (BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
     ground = pymunk.ShapeFilter(categories=CAT_GROUND)
     for (x0, h0), (x1, h1) in zip(points, points[1:]):
         seg = PB.Segment(space.static_body, (x0, h0 - r), (x1, h1 - r), r)
