@@ -20,8 +20,10 @@ from learners_toyenv import toy_factory
 def _run(out, algo="caq", terrain="flat", episodes=40, **kw):
     cfg = RunConfig(algo=algo, terrain=terrain, episodes=episodes, seed=2, hyper={"decay_T": 15.0}, **kw)
     train(cfg, out, progress=False, env_factory=toy_factory, generation=7)
-    meta, _ = read_checkpoint(out / "checkpoint.npz")
-    return tablefile.read_table_file(out / "table.bin"), meta["best_arrays"]   # the exported policy
+    meta, last = read_checkpoint(out / "checkpoint.npz")
+    # the exported policy: the best evaluated one, or the last where none was evaluated (KTL
+    # over one experience)
+    return tablefile.read_table_file(out / "table.bin"), meta.get("best_arrays", last)
 
 
 @pytest.mark.parametrize("algo", ["daq", "caq"])
