@@ -260,7 +260,7 @@ def _greedy_walk(env, learner: Learner, episode: int, seed: int, max_steps: int,
     """_episode's greedy walk through the env's walk_fixed: the greedy policy of DAQ, CAQ and
     KTL reads only the phase, the state and the stage, draws nothing and does not change within
     an episode, so it is asked once per (phase, state, stage) the walk meets."""
-    obs, info = reset(env, env_seed(seed, episode), robot)
+    _, info = reset(env, env_seed(seed, episode), robot)
     if info.get("fallen", False):        # a robot that fell while settling walks nothing
         return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
 

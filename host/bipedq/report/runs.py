@@ -149,13 +149,13 @@ def robustness_file(out: Path, family: str) -> Path:
     return Path(out) / f"robustness-{Path(family).stem}.json"
 
 
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def _robustness_key(out: Path, terrain: str, family: str, count: int, seed: int) -> dict:
-    from bipedq.learners import common
-    fam = common.load_robot_family(family)
-    sha = lambda p: hashlib.sha256(Path(p).read_bytes()).hexdigest()   # noqa: E731
-    return {"version": ROBUSTNESS_VERSION, "table_sha256": sha(Path(out) / "table.bin"),
-            "family": fam.name, "family_sha256": sha(fam.source), "terrain": terrain,
-            "count": count, "seed": seed}
+    return {"version": ROBUSTNESS_VERSION, "table_sha256": _sha256(Path(out) / "table.bin"),
+            **_baselines_key(terrain, family, count, seed)}
 
 
 def _walk_dict(r) -> dict:
@@ -175,8 +175,7 @@ def baselines_file(runs: Path, family: str, terrain: str) -> Path:
 def _baselines_key(terrain: str, family: str, count: int, seed: int) -> dict:
     from bipedq.learners import common
     fam = common.load_robot_family(family)
-    return {"version": ROBUSTNESS_VERSION, "family": fam.name,
-            "family_sha256": hashlib.sha256(Path(fam.source).read_bytes()).hexdigest(),
+    return {"version": ROBUSTNESS_VERSION, "family": fam.name, "family_sha256": _sha256(fam.source),
             "terrain": terrain, "count": count, "seed": seed}
 
 
@@ -402,7 +401,7 @@ def last_policy_steps(out: Path) -> tuple[float, float]:
     from bipedq.learners import common, trainer
     out = Path(out)
     ckpt = out / "checkpoint.npz"
-    key = {"checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(), "episodes": LAST_POLICY_EPISODES}
+    key = {"checkpoint_sha256": _sha256(ckpt), "episodes": LAST_POLICY_EPISODES}
     kept = _read_keyed(out / "last_policy.json", key)
     if kept is not None:
         return kept["greedy_steps"], kept["exploring_steps"]
