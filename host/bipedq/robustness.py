@@ -284,11 +284,14 @@ def baselines(terrain: str, family, count: int, seed: int = HELD_OUT_SEED, max_s
     held = walk_robots(constant_policy(action), f"constant action {action}", terrain, robots, max_steps, env)
     fam = walk_robots(constant_policy(family_action), f"constant action {family_action}", terrain, robots,
                       max_steps, env)
-    rows = []
-    for _, _, robot in family.extremes():
-        b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
-        rows.append((b.steps, b.crossed))
+    rows = _on_extremes(constant_policy(action), env, terrain, max_steps, family.extremes())
     return Baselines(terrain, family.name, count, seed, max_steps, action, family_action, held, fam, rows)
+
+
+def _on_extremes(policy, env, terrain: str, max_steps: int, extremes) -> list[tuple[int, bool]]:
+    """(phases walked, crossed) of `policy` on each robot of family.extremes()."""
+    walks = [walk(policy, env, terrain, 0, max_steps, robot=robot) for _, _, robot in extremes]
+    return [(w.steps, w.crossed) for w in walks]
 
 
 def held_out(table, terrain: str, family, count: int, seed: int = HELD_OUT_SEED,
@@ -361,22 +364,17 @@ def one_at_a_time(table, terrain: str, family, max_steps: int | None = None,
     family = common.load_robot_family(family)
     max_steps = max_steps or common.EPISODE_STEPS[terrain]
     env = common.make_env(terrain, sim=sim)
+    extremes = family.extremes()
     if given is None:
         action, _ = best_constant_action(terrain, max_steps, sim)
+        base = _on_extremes(constant_policy(action), env, terrain, max_steps, extremes)
     else:
         _check_given(given, terrain, family, given.count, given.seed, max_steps)
-        action = given.constant_action
-    extremes = family.extremes()
-    if given is not None and len(given.extremes) != len(extremes):
-        raise ValueError(f"baselines hold {len(given.extremes)} one-at-a-time rows, family "
-                         f"{family.name!r} has {len(extremes)}")
-    rows = []
-    for k, (r, end, robot) in enumerate(extremes):
-        t = walk(table_policy(table), env, terrain, 0, max_steps, robot=robot)
-        if given is None:
-            b = walk(constant_policy(action), env, terrain, 0, max_steps, robot=robot)
-            b_steps, b_crossed = b.steps, b.crossed
-        else:
-            b_steps, b_crossed = given.extremes[k]
-        rows.append(OneAtATime(r.path, end, robot.get(r.path), t.steps, b_steps, t.crossed, b_crossed))
+        action, base = given.constant_action, given.extremes
+        if len(base) != len(extremes):
+            raise ValueError(f"baselines hold {len(base)} one-at-a-time rows, family "
+                             f"{family.name!r} has {len(extremes)}")
+    table_rows = _on_extremes(table_policy(table), env, terrain, max_steps, extremes)
+    rows = [OneAtATime(r.path, end, robot.get(r.path), t_steps, b_steps, t_crossed, b_crossed)
+            for (r, end, robot), (t_steps, t_crossed), (b_steps, b_crossed) in zip(extremes, table_rows, base)]
     return action, rows

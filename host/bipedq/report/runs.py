@@ -180,26 +180,33 @@ def _baselines_key(terrain: str, family: str, count: int, seed: int) -> dict:
 
 
 def _baselines_job(args: tuple, progress=None) -> tuple[str, float]:
-    """The constant gaits every table on a terrain is judged beside (bipedq.robustness.baselines,
-    and the nominal robot's best constant on the nominal robot), walked once for all the
-    terrain's tables into runs/baselines-FAMILY/TERRAIN.json. Returns (file, wall s; 0 if the
-    file was current)."""
+    """The constant gaits every table on a terrain is judged beside, walked once for all the
+    terrain's tables into runs/baselines-FAMILY/TERRAIN.json (_baselines_data). Returns (file,
+    wall s; 0 if the file was current)."""
+    t0 = time.perf_counter()
+    _, walked = _baselines_data(*args)
+    return str(args[0]), (time.perf_counter() - t0) if walked else 0.0
+
+
+def _baselines_data(path, terrain: str, family: str, count: int, seed: int) -> tuple[dict, bool]:
+    """(the baselines file's contents, whether they were walked now): bipedq.robustness.baselines
+    and the nominal robot's best constant on the nominal robot, read from `path` where it is
+    current, else walked and written there."""
     from bipedq import robustness
     from bipedq.evaluate import constant_policy, walk
     from bipedq.learners import common
-    path, terrain, family, count, seed = args
     path = Path(path)
     key = _baselines_key(terrain, family, count, seed)
-    if _read_keyed(path, key) is not None:
-        return str(path), 0.0
-    t0 = time.perf_counter()
+    kept = _read_keyed(path, key)
+    if kept is not None:
+        return kept, False
     b = robustness.baselines(terrain, family, count, seed)
     nominal = walk(constant_policy(b.constant_action), common.make_env(terrain), terrain, 0)
     data = {"key": key, "constant_action": b.constant_action, "family_action": b.family_action,
             "nominal": _walk_dict(nominal), "held_out": _walks_dict(b.held_out),
             "family_held_out": _walks_dict(b.family_held_out), "extremes": b.extremes}
     _write_json(path, data)
-    return str(path), time.perf_counter() - t0
+    return data, True
 
 
 def _read_keyed(path: Path, key: dict) -> dict | None:
@@ -224,8 +231,7 @@ def _load_baselines(path: Path, terrain: str, family: str, count: int, seed: int
     """(bipedq.robustness.Baselines, the constant's nominal walk as a dict) from a
     _baselines_job file, walking it first where it is missing or out of date."""
     from bipedq import robustness
-    _baselines_job((str(path), terrain, family, count, seed))
-    d = json.loads(Path(path).read_text())
+    d, _ = _baselines_data(path, terrain, family, count, seed)
     crossing = task.crossing_task(terrain)
     walks = {k: robustness.Walks(**d[k], crossing=crossing) for k in ("held_out", "family_held_out")}
     b = robustness.Baselines(terrain, d["key"]["family"], count, seed, walks["held_out"].max_steps,
