@@ -15,6 +15,10 @@ from pathlib import Path
 
 _SOURCE = Path(__file__).with_name("_sensors.c")
 _HEADER = _SOURCE.with_name("_sensors.h")   # the C declarations, also the cffi cdef
+# The firmware's perception, compiled in beside it: a greedy walk perceives as the robot does.
+_FIRMWARE_CORE = Path(__file__).resolve().parent.parent / "firmware" / "core"
+_FIRMWARE_SOURCES = tuple(_FIRMWARE_CORE / n for n in ("state.c", "zmp.c"))
+_FIRMWARE_HEADERS = tuple(_FIRMWARE_CORE / n for n in ("state.h", "zmp.h", "gen/bq_profile.h", "gen/bq_messages.h"))
 
 
 def build_dir(name: str, env_var: str) -> Path:
@@ -35,14 +39,19 @@ def build_dir(name: str, env_var: str) -> Path:
 _CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fast-math"]
 
 
-def build_library(source: Path, header: Path, stem: str, where: Path) -> Path | None:
-    """source (which includes header) compiled to where/stem_TAG.so, TAG the hash of both and
-    the flags, written atomically; None without a compiler or if it does not compile. sim3d's
-    servo steps are built by this too."""
+def build_library(source: Path, header: Path, stem: str, where: Path,
+                  extra_sources: tuple[Path, ...] = (), extra_headers: tuple[Path, ...] = (),
+                  include_dir: Path | None = None) -> Path | None:
+    """source (which includes header) and extra_sources compiled to where/stem_TAG.so, TAG the
+    hash of every source and header and the flags, written atomically; None without a
+    compiler or if it does not compile. sim3d's servo steps are built by this too."""
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         return None
-    src = source.read_bytes() + header.read_bytes()
+    try:
+        src = b"".join(f.read_bytes() for f in (source, header, *extra_sources, *extra_headers))
+    except OSError:
+        return None
     tag = hashlib.sha256(src + " ".join(_CFLAGS).encode()).hexdigest()[:16]
     target = where / f"{stem}_{tag}.so"
     if target.exists():
@@ -51,7 +60,8 @@ def build_library(source: Path, header: Path, stem: str, where: Path) -> Path | 
     fd, tmp = tempfile.mkstemp(dir=where, suffix=".so")
     os.close(fd)
     try:
-        subprocess.run([cc, *_CFLAGS, "-o", tmp, str(source), "-lm"], check=True,
+        includes = ["-I", str(include_dir)] if include_dir is not None else []
+        subprocess.run([cc, *_CFLAGS, *includes, "-o", tmp, str(source), *map(str, extra_sources), "-lm"], check=True,
                        capture_output=True, timeout=60)
         os.replace(tmp, target)
     except (OSError, subprocess.SubprocessError):
@@ -68,7 +78,8 @@ def load():
         return None
     try:
         import cffi
-        path = build_library(_SOURCE, _HEADER, "sim2d_sensors", build_dir("bipedq-sim2d", "SIM2D_BUILD_DIR"))
+        path = build_library(_SOURCE, _HEADER, "sim2d_sensors", build_dir("bipedq-sim2d", "SIM2D_BUILD_DIR"),
+                             _FIRMWARE_SOURCES, _FIRMWARE_HEADERS, _FIRMWARE_CORE)
         if path is None:
             return None
         ffi = cffi.FFI()

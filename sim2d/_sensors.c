@@ -5,12 +5,15 @@
  * Chipmunk and pymunk.batch functions come in as pointers from pymunk's own cffi module:
  * nothing here links against pymunk. Batch records: arbiters [impulse(2) normal(2)
  * point_a_1(2) point_b_1(2) point_a_2(2) point_b_2(2)] with ints [body a, body b, contact count];
- * bodies [angle x y]. */
+ * bodies [angle x y]. sim2d_walk_fixed walks a fixed policy phase after phase, perceiving with
+ * the firmware's own C (firmware/core/state.c, zmp.c). */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 
 #include "_sensors.h"
+#include "state.h"             /* the firmware's perception (firmware/core), built in beside this */
+#include "gen/bq_profile.h"
 
 static void read_plane(const sim2d_model *m, const sim2d_plane *p)
 {
@@ -181,4 +184,80 @@ int32_t sim2d_set_goals(sim2d_model *m, const int32_t *goals)
     }
     for (int32_t i = 0; i < 18; i++) m->goals[i] = goals[i];
     return -1;
+}
+
+/* ---- a greedy walk (sim2d_fixed_walk in _sensors.h) ---- */
+
+/* The firmware's perception (firmware/core/state.c) of the registers: what the robot computes
+ * from the same forces and angles, pinned to bipedq_core.chain by the shared vectors. The
+ * angles are int16 on the bus; clamping a larger one keeps its sign and its tilt past the limit. */
+static int16_t int16_clamped(int32_t v) { return (int16_t)(v > 32767 ? 32767 : (v < -32767 ? -32767 : v)); }
+
+static void perceive_registers(const sim2d_model *m, bq_perception_t *p, int32_t *stage)
+{
+    bq_sensors_t s = {{0}, {0}, {0}, {0}};
+    for (int i = 0; i < 8; i++) s.force_mN[i] = (uint16_t)m->forces_mN[i];  /* 0..65535 (saturated_mN) */
+    for (int i = 0; i < 2; i++) {
+        s.pitch_cdeg[i] = int16_clamped(m->pitch[i]);
+        s.roll_cdeg[i] = int16_clamped(m->roll[i]);
+    }
+    bq_perceive(&s, p);
+    *stage = bq_seesaw_stage(s.pitch_cdeg[p->support_foot]);
+}
+
+/* The rows of noise the next phases need: up to chunk_phases of them, within max_steps. */
+static int32_t noise_rows_ahead(const sim2d_fixed_walk *w)
+{
+    int32_t rows = 0, phase = w->phase;
+    for (int32_t k = 0; k < w->chunk_phases && w->steps + k < w->max_steps; k++) {
+        const int32_t step = w->env_steps + k;
+        const int32_t cycle = (step > 0 ? step - 1 : 0) / 6;
+        const int32_t v = cycle < w->variants - 1 ? cycle : w->variants - 1;
+        rows += w->phase_cycles[7 * v + phase - 1];
+        phase = phase == 7 ? 2 : phase + 1;
+    }
+    return rows;
+}
+
+int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
+{
+    double *const model_noise = m->noise_z;
+    int32_t status = SIM2D_WALK_DONE;
+    while (w->steps < w->max_steps && !w->fallen && !w->crossed) {
+        const int32_t cycle = (w->env_steps > 0 ? w->env_steps - 1 : 0) / 6;   /* GaitTable.cycle */
+        const int32_t v = cycle < w->variants - 1 ? cycle : w->variants - 1;
+        const int32_t *cycles_of = w->phase_cycles + 7 * v;
+        const int32_t phase = w->phase, cycles = cycles_of[phase - 1];
+        const int32_t slot = ((v * 7 + phase - 1) * (int32_t)BQ_STATE_STATE_COUNT + w->state) * 3 + w->stage;
+        if (!w->slot_filled[slot]) { w->miss_slot = slot; status = SIM2D_NEED_GOALS; break; }
+        if (w->noisy && w->noise_next + cycles > w->noise_rows) {
+            w->noise_want = noise_rows_ahead(w);
+            status = SIM2D_NEED_NOISE;
+            break;
+        }
+        if (sim2d_set_goals(m, w->slot_goals + 18 * (int64_t)slot) >= 0) { w->miss_slot = slot; status = SIM2D_BAD_GOAL; break; }
+        m->noise_z = w->noise + 8 * (int64_t)(w->noisy ? w->noise_next : 0);
+        const int32_t ran = sim2d_walk(m, cycles, 1);
+        if (w->noisy) w->noise_next += ran;
+        for (int32_t k = 0; k < ran; k++) {            /* GaitClock.tick, ran times */
+            if (++w->cycle_in_phase >= cycles_of[w->phase - 1]) {
+                w->cycle_in_phase = 0;
+                w->phase = w->phase == 7 ? 2 : w->phase + 1;
+            }
+        }
+        bq_perception_t p;
+        perceive_registers(m, &p, &w->stage);
+        w->state = p.state;
+        w->fallen = p.fallen;
+        const double *torso = m->sag.body_floats->arr + m->leg_rows[0][2];
+        w->crossed = w->seesaw && !w->fallen && torso[1] - w->start_x_m >= w->finish_m;
+        const int32_t i = w->steps;
+        w->step_slot[i] = slot; w->step_ran[i] = ran; w->step_phase[i] = phase;
+        w->step_state[i] = p.state; w->step_zmp_x[i] = p.zmp.x_dmm; w->step_zmp_y[i] = p.zmp.y_dmm;
+        w->step_fallen[i] = p.fallen;
+        w->steps++;
+        w->env_steps++;
+    }
+    m->noise_z = model_noise;
+    return status;
 }

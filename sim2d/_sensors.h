@@ -55,3 +55,33 @@ void sim2d_registers(sim2d_model *m);
 void sim2d_period(sim2d_model *m);
 int32_t sim2d_walk(sim2d_model *m, int32_t cycles, int32_t stop_at_fall);
 int32_t sim2d_set_goals(sim2d_model *m, const int32_t *goals);
+
+/* A greedy walk in C (BioloidEnv.walk_fixed on the C path): the env steps of a policy that is
+ * fixed for the walk, phase after phase, until a fall, the seesaw's far end or max_steps. The
+ * policy's goals come from Python, per slot ((variant * 7 + phase - 1) * STATE_COUNT + state)
+ * * 3 + stage: sim2d_walk_fixed returns SIM2D_NEED_GOALS with miss_slot when it meets an empty
+ * one, SIM2D_NEED_NOISE with noise_want (the rows of the next phases) when the noise rows run
+ * out, and is called again to go on. A variant is a gait cycle with its own phase cycles
+ * (GaitTable.start's, then the gait's own, the last). */
+enum { SIM2D_WALK_DONE = 0, SIM2D_NEED_GOALS = 1, SIM2D_NEED_NOISE = 2, SIM2D_BAD_GOAL = 3 };
+
+typedef struct {
+    int32_t variants;
+    const int32_t *phase_cycles;     /* variants x 7 */
+    const int32_t *slot_goals;       /* slots x 18 */
+    const uint8_t *slot_filled;      /* slots */
+    int32_t miss_slot;
+    double *noise;                   /* rows of 8 standard normal draws (zeros when not noisy) */
+    int32_t noisy, noise_next, noise_rows, noise_want, chunk_phases;
+    int32_t max_steps, steps;        /* phases of this walk: the most, and so far */
+    int32_t env_steps;               /* the env's steps before the next phase (picks the variant) */
+    int32_t phase, cycle_in_phase;   /* the gait clock (bipedq_core.chain.GaitClock) */
+    int32_t state, stage;            /* the last registers' perception: state and seesaw stage */
+    int32_t fallen, crossed;
+    int32_t seesaw;
+    double finish_m, start_x_m;      /* the seesaw's far end; the torso's x when built */
+    /* per phase walked: its slot, control cycles run, phase, and the perception after it */
+    int32_t *step_slot, *step_ran, *step_phase, *step_state, *step_zmp_x, *step_zmp_y, *step_fallen;
+} sim2d_fixed_walk;
+
+int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w);

@@ -11,6 +11,7 @@ from bipedq_core import chain
 from bipedq_core import profile as P
 from bipedq_core import task
 
+from . import hotpath
 from . import terrain as T
 from .gait import GaitTable
 from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, hold_cycles, walk_cycles
@@ -32,12 +33,18 @@ def in_stable_region(state: int) -> bool:
 
 def reward_eq9(perception: chain.Perception, phase: int, reward_lambda: float) -> float:
     """Paper Eq. 9: -10 on a fall, 0 in the stable region, else -lambda * |ZMP - ideal| (cm)."""
-    if perception.fallen:
+    return _reward_eq9(perception.fallen, perception.state, perception.zmp_x_dmm, perception.zmp_y_dmm,
+                       phase, reward_lambda)
+
+
+def _reward_eq9(fallen: bool, state: int, zmp_x_dmm: int, zmp_y_dmm: int, phase: int,
+                reward_lambda: float) -> float:
+    if fallen:
         return task.FALL_REWARD
-    if in_stable_region(perception.state):
+    if in_stable_region(state):
         return 0.0
     x0, y0 = P.GAIT_IDEAL_ZMP_DMM[phase - 1]
-    dist_cm = math.hypot(perception.zmp_x_dmm - x0, perception.zmp_y_dmm - y0) / 100.0
+    dist_cm = math.hypot(zmp_x_dmm - x0, zmp_y_dmm - y0) / 100.0
     return -reward_lambda * dist_cm
 
 
@@ -152,6 +159,7 @@ class BioloidEnv(gym.Env):
         self.observation_space, self.action_space = bioloid_spaces()
         self.model: BipedModel | None = None
         self._goal_cache: dict = {}
+        self._fixed_walk: hotpath.FixedWalk | None = None   # walk_fixed's C buffers, made on first use
 
     # ---- gym API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -205,7 +213,16 @@ class BioloidEnv(gym.Env):
         per (phase, state, stage) the walk meets, until a fall, the seesaw crossed or max_steps
         phases. The walk step() calls would make, bit for bit, without each phase's observation
         and info (a greedy evaluation walks millions of phases): (phases walked, Eq. 9 return).
-        Afterwards fallen, crossed and the distance are the env's and its model's."""
+        Afterwards fallen, crossed and the distance are the env's and its model's. On the C
+        path the phases are walked in C (sim2d_walk_fixed), the policy asked from Python."""
+        if self.model is None:
+            raise RuntimeError("call reset() before walk_fixed()")
+        if self.model.accelerated and type(self.model) is BipedModel:
+            return self._walk_fixed_c(policy, max_steps)
+        return self._walk_fixed_python(policy, max_steps)
+
+    def _walk_fixed_python(self, policy, max_steps: int) -> tuple[int, float]:
+        """walk_fixed phase by phase through _walk_phase, as step() walks."""
         chosen, steps, total = {}, 0, 0.0
         while steps < max_steps and not (self._fallen or self._crossed):
             p = self.perception
@@ -216,6 +233,43 @@ class BioloidEnv(gym.Env):
             phase = self._walk_phase(*choice)
             total += reward_eq9(self.perception, phase, self.reward_lambda)
             steps += 1
+        return steps, total
+
+    def _walk_fixed_c(self, policy, max_steps: int) -> tuple[int, float]:
+        """walk_fixed's loop in C: the same phases, choices and state afterwards."""
+        walk = self._fixed_walk
+        if walk is None:
+            variants = [self.gait.cycle(1 + 6 * k)[1] for k in range(len(self.gait.start) + 1)]
+            walk = self._fixed_walk = hotpath.FixedWalk(variants)
+        chosen = {}
+
+        def fill_goals(slot: int) -> None:
+            variant, phase, state, stage = walk.slot_key(slot)
+            key = (phase, state, stage)
+            choice = chosen.get(key)
+            if choice is None:
+                choice = chosen[key] = self._parse_action(policy(*key))
+            frames, _, start = self.gait.cycle(1 + 6 * variant)
+            walk.fill(slot, self._goals(phase, *choice, frames, start))
+
+        p = self.perception
+        walk.begin(max_steps, self._steps, self.clock.phase, self.clock.cycle_in_phase, p.state,
+                   chain.seesaw_stage(self.registers[1][p.support_foot]), self._fallen or self._crossed,
+                   self.terrain == "seesaw", T.SEESAW_FINISH_M, self.model.start_x_m)
+        self.model.walk_fixed(walk, fill_goals)
+        steps = walk.w.steps
+        if not steps:
+            return 0, 0.0
+        self.clock.phase, self.clock.cycle_in_phase = walk.w.phase, walk.w.cycle_in_phase
+        self.clock.phase_cycles = self.gait.cycle(self._steps + steps - 1)[1]
+        self._steps += steps
+        self._perceive(self.model.foot_registers())
+        self._crossed = (self.terrain == "seesaw" and not self._fallen
+                         and self.model.distance_m >= T.SEESAW_FINISH_M)
+        total, lam = 0.0, self.reward_lambda
+        r = walk.records[:, :steps].tolist()
+        for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
+            total += _reward_eq9(fallen, state, x, y, phase, lam)
         return steps, total
 
     def _walk_phase(self, a: int, bias: tuple[int, ...]) -> int:

@@ -5,6 +5,8 @@ the library; without it (no compiler, or SIM2D_PURE_PYTHON=1) `AVAILABLE` is Fal
 model runs its pure Python path, with bit-identical results."""
 from __future__ import annotations
 
+import numpy as np
+
 from bipedq_core import profile as P
 
 from . import _accel
@@ -113,3 +115,61 @@ class CHotPath:
         """(forces8_mN, pitch2_cdeg, roll2_cdeg) as of the last period."""
         m, unpack = self.m, self.ffi.unpack
         return unpack(m.forces_mN, 8), unpack(m.pitch, 2), unpack(m.roll, 2)
+
+
+class FixedWalk:
+    """sim2d_walk_fixed's struct and buffers for one gait (BioloidEnv.walk_fixed's C path):
+    `phase_cycles` per variant (GaitTable.start's cycles, then the gait's own). A slot's goals
+    are set by fill(); begin() clears them for a new policy. Made once per env, reused."""
+
+    CHUNK_PHASES = 32   # noise is drawn this many phases ahead (a fall rewinds the generator)
+
+    def __init__(self, phase_cycles: list[tuple[int, ...]]):
+        self.ffi, self.lib = _ACCEL
+        self.variants = len(phase_cycles)
+        self.slots_per_variant = 7 * P.STATE_STATE_COUNT * 3
+        self.phase_cycles = np.ascontiguousarray(phase_cycles, dtype=np.int32)
+        self.slot_goals = np.zeros((self.variants * self.slots_per_variant, P.ROBOT_SERVO_COUNT), np.int32)
+        self.slot_filled = np.zeros(self.variants * self.slots_per_variant, np.uint8)
+        self.noise = np.zeros((self.CHUNK_PHASES * int(self.phase_cycles.max()), 8))
+        self.records = np.zeros((7, 0), np.int32)
+        w = self.ffi.new("sim2d_fixed_walk *")
+        w.variants, w.chunk_phases = self.variants, self.CHUNK_PHASES
+        w.phase_cycles = self._ptr(self.phase_cycles, "int32_t *")
+        w.slot_goals = self._ptr(self.slot_goals, "int32_t *")
+        w.slot_filled = self._ptr(self.slot_filled, "uint8_t *")
+        w.noise = self._ptr(self.noise, "double *")
+        self.w = w
+
+    def _ptr(self, a, kind: str):
+        return self.ffi.cast(kind, a.ctypes.data)
+
+    def begin(self, max_steps: int, env_steps: int, phase: int, cycle_in_phase: int, state: int,
+              stage: int, fallen: bool, seesaw: bool, finish_m: float, start_x_m: float) -> None:
+        """A new walk (a new policy: no slot filled) from the env's gait clock and perception."""
+        if self.records.shape[1] < max_steps:
+            self.records = np.zeros((7, max_steps), np.int32)
+            for k, name in enumerate(("step_slot", "step_ran", "step_phase", "step_state",
+                                      "step_zmp_x", "step_zmp_y", "step_fallen")):
+                setattr(self.w, name, self._ptr(self.records[k], "int32_t *"))
+        self.slot_filled[:] = 0
+        w = self.w
+        w.max_steps, w.steps, w.env_steps = max_steps, 0, env_steps
+        w.phase, w.cycle_in_phase, w.state, w.stage = phase, cycle_in_phase, state, stage
+        w.fallen, w.crossed, w.seesaw = int(fallen), 0, int(seesaw)
+        w.finish_m, w.start_x_m = finish_m, start_x_m
+
+    def slot_key(self, slot: int) -> tuple[int, int, int, int]:
+        """(variant, phase, state, stage) of a slot."""
+        variant, rest = divmod(slot, self.slots_per_variant)
+        phase0, rest = divmod(rest, P.STATE_STATE_COUNT * 3)
+        state, stage = divmod(rest, 3)
+        return variant, phase0 + 1, state, stage
+
+    def fill(self, slot: int, goals: list[int]) -> None:
+        self.slot_goals[slot] = goals
+        self.slot_filled[slot] = 1
+
+    def run(self, c: CHotPath) -> int:
+        """sim2d_walk_fixed on the model of `c`: a SIM2D_* status."""
+        return self.lib.sim2d_walk_fixed(c.m, self.w)

@@ -541,6 +541,42 @@ class BipedModel:
         self.cycles += ran
         return self._registers, ran
 
+    def walk_fixed(self, walk: hotpath.FixedWalk, fill_goals) -> None:
+        """Run walk (begun by the env) to its end on the C path: walk_cycles phase after
+        phase, bit for bit, noise draws included. fill_goals(slot) sets the goals of a slot
+        the walk meets empty. Afterwards the model is where those walk_cycles calls leave it."""
+        w, lib = walk.w, walk.lib
+        noisy = self._noise_scale_mN is not None
+        w.noisy, w.noise_next, w.noise_rows = int(noisy), 0, 0
+        bits, chunk_start = self.rng.bit_generator, None
+        while True:
+            status = walk.run(self._c)
+            if status == lib.SIM2D_NEED_NOISE:     # the rows of the next phases, as walk_cycles draws them
+                chunk_start = bits.state
+                self.rng.standard_normal(out=walk.noise[:w.noise_want])
+                w.noise_next, w.noise_rows = 0, w.noise_want
+            elif status == lib.SIM2D_NEED_GOALS:
+                fill_goals(w.miss_slot)
+            elif status == lib.SIM2D_BAD_GOAL:
+                raise ValueError(f"goal positions out of 0..1023: {walk.slot_goals[w.miss_slot].tolist()}")
+            else:
+                break
+        if noisy and w.noise_next < w.noise_rows:  # ended within the rows drawn: as a fall leaves it
+            bits.state = chunk_start
+            self.rng.standard_normal(out=walk.noise[:w.noise_next])
+        # what set_goals and _note_unmodelled_periods did in each walk_cycles
+        last_slot = None
+        for slot, ran in zip(walk.records[0, :w.steps].tolist(), walk.records[1, :w.steps].tolist()):
+            if slot != last_slot:
+                goals = walk.slot_goals[slot].tolist()
+                if goals != self.goals:
+                    self.goals = goals
+                last_slot = slot
+            self._note_unmodelled_periods(ran)
+            self.cycles += ran
+        self._registers = self._c.registers()
+        self.sag._state = self.lat._state = None
+
     def _note_unmodelled_periods(self, periods: int) -> None:
         """The unmodelled servos (no body in either plane) move toward their goals at the
         AX-12's no-load speed, one step per control period: noted here, moved when someone

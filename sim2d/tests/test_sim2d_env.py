@@ -197,3 +197,56 @@ def test_the_profiles_keyframes_are_what_sim2d_gait_derives():
     frames, stand = gait.keyframes()
     assert [list(f) for f in P.GAIT_KEYFRAMES] == frames
     assert list(P.GAIT_STAND_POSE) == stand == list(P.GAIT_SAFE_POSE)
+
+
+def _after_walk(env):
+    """Everything a walk leaves in the env and its model, the noise generator's place included."""
+    m = env.model
+    pending = [[list(goals), periods] for goals, periods in m._unmodelled_pending]
+    return (env._steps, env.clock.phase, env.clock.cycle_in_phase, tuple(env.clock.phase_cycles),
+            env.perception, env.registers, env.fallen, env.crossed, list(m.goals), m.cycles, pending,
+            m.present_unmodelled, m.distance_m, m.rng.bit_generator.state)
+
+
+def _steady(phase, state, stage):
+    """A policy that walks: SE_short, its bias by state and stage."""
+    return {"action": 14, "bias_cdeg": [(state % 5 - 2) * 40.0, stage * 30.0, 0, 0, -25.5, 0, 0]}
+
+
+def _falling(phase, state, stage):
+    return {"action": (3 * phase + state + 5 * stage) % 16, "bias_cdeg": [150.0 * (state % 3)] * 7}
+
+
+def _start_gait():
+    from sim2d.gait import GaitTable, StartCycle
+    base = GaitTable.profile()
+    return base.replace(start=(StartCycle(phase_cycles=(24, 12, 12, 11, 12, 12, 11)), StartCycle()),
+                        extra_settle_cycles=7)
+
+
+@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", [
+    ("flat", "bioloid", _steady, 300, None),        # noisy sensors, the whole episode
+    ("flat", "bioloid", _falling, 300, None),       # a fall mid-chunk: the generator rewound
+    ("seesaw", "bioloid", lambda *k: {"action": 0, "bias_cdeg": [0.0] * 7}, 100, None),  # the far end
+    ("uphill", "bioloid", _steady, 37, None),       # stopped within a chunk of noise
+    ("downhill", None, _steady, 45, None),          # the nominal robot: no sensor noise
+    ("flat", "bioloid", _steady, 60, _start_gait()),  # start cycles with their own phase cycles
+])
+def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, policy, max_steps, gait):
+    kwargs = {"robots": family} if family else {}
+    if gait is not None:
+        kwargs["gait"] = gait
+    envs = [BioloidEnv(terrain, **kwargs) for _ in range(2)]
+    for seed in (11, 12):
+        for env in envs:
+            env.reset(seed=seed)
+        assert envs[0].model.accelerated
+        c_walk = envs[0].walk_fixed(policy, max_steps)
+        py_walk = envs[1]._walk_fixed_python(policy, max_steps)
+        assert c_walk == py_walk and c_walk[0] > 0
+        assert _after_walk(envs[0]) == _after_walk(envs[1])
+        if not (envs[0].fallen or envs[0].crossed):   # and stepping on from there is the same walk
+            for a in range(3):
+                steps = [env.step({"action": 14 - a, "bias_cdeg": ZERO_BIAS}) for env in envs]
+                assert repr(steps[0][:4]) == repr(steps[1][:4])
+            assert _after_walk(envs[0]) == _after_walk(envs[1])
