@@ -207,21 +207,22 @@ class BioloidEnv(gym.Env):
         """The episode ended at the seesaw's far end (info's 'crossed')."""
         return bool(self._crossed)
 
-    def walk_fixed(self, policy, max_steps: int) -> tuple[int, float]:
+    def walk_fixed(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """Walk on from reset() with a policy that is fixed for the walk and reads only the
         phase, the state and the stage: policy(phase, state, stage) -> env action, asked once
         per (phase, state, stage) the walk meets, until a fall, the seesaw crossed or max_steps
         phases. The walk step() calls would make, bit for bit, without each phase's observation
         and info (a greedy evaluation walks millions of phases): (phases walked, Eq. 9 return).
-        Afterwards fallen, crossed and the distance are the env's and its model's. On the C
-        path the phases are walked in C (sim2d_walk_fixed), the policy asked from Python."""
+        `keys`, if given, gets each phase's (phase, state, stage). Afterwards fallen, crossed
+        and the distance are the env's and its model's. On the C path the phases are walked in
+        C (sim2d_walk_fixed), the policy asked from Python."""
         if self.model is None:
             raise RuntimeError("call reset() before walk_fixed()")
         if self.model.accelerated and type(self.model) is BipedModel:
-            return self._walk_fixed_c(policy, max_steps)
-        return self._walk_fixed_python(policy, max_steps)
+            return self._walk_fixed_c(policy, max_steps, keys)
+        return self._walk_fixed_python(policy, max_steps, keys)
 
-    def _walk_fixed_python(self, policy, max_steps: int) -> tuple[int, float]:
+    def _walk_fixed_python(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed phase by phase through _walk_phase, as step() walks."""
         chosen, steps, total = {}, 0, 0.0
         while steps < max_steps and not (self._fallen or self._crossed):
@@ -230,12 +231,14 @@ class BioloidEnv(gym.Env):
             choice = chosen.get(key)
             if choice is None:
                 choice = chosen[key] = self._parse_action(policy(*key))
+            if keys is not None:
+                keys.append(key)
             phase = self._walk_phase(*choice)
             total += reward_eq9(self.perception, phase, self.reward_lambda)
             steps += 1
         return steps, total
 
-    def _walk_fixed_c(self, policy, max_steps: int) -> tuple[int, float]:
+    def _walk_fixed_c(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed's loop in C: the same phases, choices and state afterwards."""
         walk = self._fixed_walk
         if walk is None:
@@ -268,6 +271,8 @@ class BioloidEnv(gym.Env):
                          and self.model.distance_m >= T.SEESAW_FINISH_M)
         total, lam = 0.0, self.reward_lambda
         r = walk.records[:, :steps].tolist()
+        if keys is not None:
+            keys.extend(walk.slot_key(slot)[1:] for slot in r[0])
         for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
             total += _reward_eq9(fallen, state, x, y, phase, lam)
         return steps, total

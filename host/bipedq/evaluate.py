@@ -38,19 +38,35 @@ def load_table(path: str | Path):
     return tablefile.read_table_file(path)
 
 
-def greedy_env_action(table, obs: dict) -> tuple[int, dict]:
-    """(experience, env action) the firmware takes with `table` on `obs`: the stage's experience
-    for a KTL table (else 0), its greedy action for the phase and state, and that action's bias
-    mean."""
-    phase, state = int(obs["phase"]), int(obs["state"])
-    e = table.experience_for_stage(int(obs["stage"])) if table.is_ktl else 0
+class FixedPolicy:
+    """A policy that reads only the phase, the state and the seesaw stage and is the same for a
+    whole walk (a table's greedy lookup, a constant or per-phase gait): obs -> (experience, env
+    action) like any walk() policy, from choose(phase, state, stage). walk() walks it through
+    the env's walk_fixed (the same phases, asked once per (phase, state, stage))."""
+
+    def __init__(self, choose):
+        self.choose = choose
+
+    def __call__(self, obs: dict) -> tuple[int, dict]:
+        return self.choose(int(obs["phase"]), int(obs["state"]), int(obs["stage"]))
+
+
+def greedy_choice(table, phase: int, state: int, stage: int) -> tuple[int, dict]:
+    """(experience, env action) the firmware takes with `table`: the stage's experience for a
+    KTL table (else 0), its greedy action for the phase and state, and that action's bias mean."""
+    e = table.experience_for_stage(stage) if table.is_ktl else 0
     a = table.greedy_action(e, phase, state)
     return e, {"action": a, "bias_cdeg": np.asarray(table.bias_mean(e, phase, a), dtype=float)}
 
 
-def table_policy(table):
+def greedy_env_action(table, obs: dict) -> tuple[int, dict]:
+    """greedy_choice on an observation."""
+    return greedy_choice(table, int(obs["phase"]), int(obs["state"]), int(obs["stage"]))
+
+
+def table_policy(table) -> FixedPolicy:
     """obs -> (experience, env action): the firmware's greedy lookup in `table`."""
-    return lambda obs: greedy_env_action(table, obs)
+    return FixedPolicy(lambda phase, state, stage: greedy_choice(table, phase, state, stage))
 
 
 def constant_policy(action: int, bias_cdeg=None):
@@ -65,7 +81,7 @@ def phase_gait_policy(actions, bias_cdeg=None):
     open-loop gait a DAQ table can hold (DAQConfig.prior_action with one action per phase)."""
     bias = np.zeros(common.ELEMENTS) if bias_cdeg is None else np.asarray(bias_cdeg, dtype=float)
     env_actions = [{"action": int(a), "bias_cdeg": bias} for a in actions]
-    return lambda obs: (0, env_actions[int(obs["phase"]) - 1])
+    return FixedPolicy(lambda phase, state, stage: (0, env_actions[phase - 1]))
 
 
 def evaluate_table(table, terrain: str, seed: int = 0, max_steps: int | None = None,
@@ -86,6 +102,8 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
     max_steps = max_steps or task.EPISODE_STEPS[terrain]
     obs, info = common.reset(env, seed, robot)
     result = EvalResult(fallen=bool(info.get("fallen", False)))  # fell while settling: walks nothing
+    if isinstance(policy, FixedPolicy) and hasattr(env, "walk_fixed") and not result.fallen:
+        return _walk_fixed(policy, env, max_steps, result)
     while result.steps < max_steps and not result.fallen:
         e, action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -97,4 +115,21 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
         result.crossed = bool(info.get("crossed", False))
         if terminated or truncated:
             break
+    return result
+
+
+def _walk_fixed(policy: FixedPolicy, env, max_steps: int, result: EvalResult) -> EvalResult:
+    """walk()'s loop through env.walk_fixed (sim2d's and sim3d's env): the same phases."""
+    chosen = {}
+
+    def act(phase: int, state: int, stage: int) -> dict:
+        e, action = policy.choose(phase, state, stage)
+        chosen[phase, state, stage] = (e, action["action"])
+        return action
+    keys = []
+    result.steps, _ = env.walk_fixed(act, max_steps, keys)
+    result.experiences = [chosen[k][0] for k in keys]
+    result.actions = [chosen[k][1] for k in keys]
+    result.distance_m = float(env.model.distance_m) if result.steps else 0.0
+    result.fallen, result.crossed = env.fallen, env.crossed
     return result

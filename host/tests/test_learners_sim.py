@@ -407,3 +407,26 @@ def test_a_greedy_evaluation_through_walk_fixed_is_the_step_by_step_episode(caq_
             rng = common.EpisodeDraws(np.random.default_rng([0, k, 2]))
             stepwise = common._episode(env, learner, k, 0, 60, rng, False, True, robot)
             assert common.evaluate_greedy(env, learner, k, 0, 60, robot=robot) == stepwise
+
+
+@pytest.mark.parametrize("terrain", ["flat", "seesaw"])
+def test_a_table_or_gait_walked_through_walk_fixed_is_the_step_by_step_walk(caq_flat, terrain):
+    # evaluate.walk takes a FixedPolicy (a table, a constant or per-phase gait, a KTL switch)
+    # through the env's walk_fixed: every phase's action and experience, the distance, the fall
+    # and the crossing are the step-by-step walk's.
+    from bipedq.evaluate import FixedPolicy, constant_policy, load_table, phase_gait_policy, table_policy, walk
+    from bipedq.learners.ktl import fixed_switch, load_experience
+    out, _ = caq_flat
+    policies = [table_policy(load_table(out)), constant_policy(3), phase_gait_policy([1, 13, 0, 14, 14, 14, 14]),
+                fixed_switch([load_experience(out), load_experience(out)], (1, 0, 1))]
+    env = common.make_env(terrain, robots="bioloid")
+    robots = common.load_robot_family("bioloid").held_out(4)
+    walked = []
+    for policy in policies:
+        assert isinstance(policy, FixedPolicy)
+        for robot in robots + [None]:
+            fixed = walk(policy, env, terrain, seed=3, robot=robot)
+            stepwise = walk(lambda obs: policy(obs), env, terrain, seed=3, robot=robot)  # a plain function
+            assert fixed == stepwise
+            walked.append(fixed.steps)
+    assert max(walked) > 20 and min(walked) < max(walked)

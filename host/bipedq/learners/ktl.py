@@ -87,10 +87,12 @@ class Experience:
 def fixed_switch(experiences: list[Experience], switch: tuple[int, ...]):
     """The policy of a KTL table that always picks experience switch[stage] (what any KTL
     table's greedy choice is), for bipedq.evaluate.walk: obs -> (experience, env action)."""
-    def policy(obs):
-        e = switch[int(obs["stage"])]
-        return e, experiences[e].env_action(int(obs["phase"]), int(obs["state"]))
-    return policy
+    from bipedq.evaluate import FixedPolicy
+
+    def choose(phase: int, state: int, stage: int):
+        e = switch[stage]
+        return e, experiences[e].env_action(phase, state)
+    return FixedPolicy(choose)
 
 
 def load_experience(directory: str | Path) -> Experience:
