@@ -218,7 +218,8 @@ class BioloidEnv(gym.Env):
         C (sim2d_walk_fixed), the policy asked from Python."""
         if self.model is None:
             raise RuntimeError("call reset() before walk_fixed()")
-        if self.model.accelerated and type(self.model) is BipedModel:
+        # the C walk is sim2d's model's; another simulator's model (sim3d's) walks the loop
+        if type(self.model) is BipedModel and self.model.accelerated:
             return self._walk_fixed_c(policy, max_steps, keys)
         return self._walk_fixed_python(policy, max_steps, keys)
 
@@ -259,16 +260,11 @@ class BioloidEnv(gym.Env):
         walk.begin(max_steps, self._steps, self.clock.phase, self.clock.cycle_in_phase, p.state,
                    chain.seesaw_stage(self.registers[1][p.support_foot]), self._fallen or self._crossed,
                    self.terrain == "seesaw", T.SEESAW_FINISH_M, self.model.start_x_m)
-        self.model.walk_fixed(walk, fill_goals)
+        try:
+            self.model.walk_fixed(walk, fill_goals)
+        finally:       # the phases walked, also when the policy raised: as the Python loop leaves them
+            self._after_fixed_walk(walk)
         steps = walk.w.steps
-        if not steps:
-            return 0, 0.0
-        self.clock.phase, self.clock.cycle_in_phase = walk.w.phase, walk.w.cycle_in_phase
-        self.clock.phase_cycles = self.gait.cycle(self._steps + steps - 1)[1]
-        self._steps += steps
-        self._perceive(self.model.foot_registers())
-        self._crossed = (self.terrain == "seesaw" and not self._fallen
-                         and self.model.distance_m >= T.SEESAW_FINISH_M)
         total, lam = 0.0, self.reward_lambda
         r = walk.records[:, :steps].tolist()
         if keys is not None:
@@ -276,6 +272,17 @@ class BioloidEnv(gym.Env):
         for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
             total += _reward_eq9(fallen, state, x, y, phase, lam)
         return steps, total
+
+    def _after_fixed_walk(self, walk: hotpath.FixedWalk) -> None:
+        steps = walk.w.steps
+        if not steps:
+            return
+        self.clock.phase, self.clock.cycle_in_phase = walk.w.phase, walk.w.cycle_in_phase
+        self.clock.phase_cycles = self.gait.cycle(self._steps + steps - 1)[1]
+        self._steps += steps
+        self._perceive(self.model.foot_registers())
+        self._crossed = (self.terrain == "seesaw" and not self._fallen
+                         and self.model.distance_m >= T.SEESAW_FINISH_M)
 
     def _walk_phase(self, a: int, bias: tuple[int, ...]) -> int:
         """One gait phase of paradigm action a and bias (cdeg, rounded): returns the phase."""

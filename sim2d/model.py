@@ -548,23 +548,32 @@ class BipedModel:
         w, lib = walk.w, walk.lib
         noisy = self._noise_scale_mN is not None
         w.noisy, w.noise_next, w.noise_rows = int(noisy), 0, 0
+        if not noisy:
+            walk.noise[:] = 0.0     # z = 0, as this model's own buffer (a noisy robot's walk left draws)
         bits, chunk_start = self.rng.bit_generator, None
-        while True:
-            status = walk.run(self._c)
-            if status == lib.SIM2D_NEED_NOISE:     # the rows of the next phases, as walk_cycles draws them
-                chunk_start = bits.state
-                self.rng.standard_normal(out=walk.noise[:w.noise_want])
-                w.noise_next, w.noise_rows = 0, w.noise_want
-            elif status == lib.SIM2D_NEED_GOALS:
-                fill_goals(w.miss_slot)
-            elif status == lib.SIM2D_BAD_GOAL:
-                raise ValueError(f"goal positions out of 0..1023: {walk.slot_goals[w.miss_slot].tolist()}")
-            else:
-                break
-        if noisy and w.noise_next < w.noise_rows:  # ended within the rows drawn: as a fall leaves it
-            bits.state = chunk_start
+        try:
+            while True:
+                status = walk.run(self._c)
+                if status == lib.SIM2D_NEED_NOISE:     # the rows of the next phases, as walk_cycles draws them
+                    chunk_start = bits.state
+                    self.rng.standard_normal(out=walk.noise[:w.noise_want])
+                    w.noise_next, w.noise_rows = 0, w.noise_want
+                elif status == lib.SIM2D_NEED_GOALS:
+                    fill_goals(w.miss_slot)
+                elif status == lib.SIM2D_BAD_GOAL:
+                    raise ValueError(f"goal positions out of 0..1023: {walk.slot_goals[w.miss_slot].tolist()}")
+                else:
+                    break
+        finally:
+            self._after_fixed_walk(walk, chunk_start)
+
+    def _after_fixed_walk(self, walk: hotpath.FixedWalk, chunk_start) -> None:
+        """Leave the model where walk_cycles, phase after phase, leaves it: the generator, the
+        goals, the unmodelled servos' notes, the cycles and registers."""
+        w = walk.w
+        if w.noisy and w.noise_next < w.noise_rows:  # ended within the rows drawn: as a fall leaves it
+            self.rng.bit_generator.state = chunk_start
             self.rng.standard_normal(out=walk.noise[:w.noise_next])
-        # what set_goals and _note_unmodelled_periods did in each walk_cycles
         last_slot = None
         for slot, ran in zip(walk.records[0, :w.steps].tolist(), walk.records[1, :w.steps].tolist()):
             if slot != last_slot:

@@ -430,3 +430,15 @@ def test_a_table_or_gait_walked_through_walk_fixed_is_the_step_by_step_walk(caq_
             assert fixed == stepwise
             walked.append(fixed.steps)
     assert max(walked) > 20 and min(walked) < max(walked)
+
+
+def test_sim3d_walks_a_fixed_policy_through_its_python_loop_as_step_by_step(caq_flat):
+    # sim3d's env inherits walk_fixed, whose C path is sim2d's model's only: its own model
+    # walks the Python loop, the same walk as step by step.
+    from bipedq.evaluate import load_table, table_policy, walk
+    out, _ = caq_flat
+    policy = table_policy(load_table(out))
+    env = common.make_env("flat", sim="sim3d")
+    fixed = walk(policy, env, "flat", seed=2, max_steps=40)
+    assert fixed == walk(lambda obs: policy(obs), env, "flat", seed=2, max_steps=40)
+    assert fixed.steps > 5

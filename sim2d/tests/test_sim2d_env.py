@@ -250,3 +250,19 @@ def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, pol
                 steps = [env.step({"action": 14 - a, "bias_cdeg": ZERO_BIAS}) for env in envs]
                 assert repr(steps[0][:4]) == repr(steps[1][:4])
             assert _after_walk(envs[0]) == _after_walk(envs[1])
+
+
+def test_a_policy_that_raises_mid_walk_leaves_the_c_walk_where_the_python_loop_leaves_it():
+    def policy(phase, state, stage):       # walks, until the walk meets phase 5 a third time
+        seen.append(phase)
+        if seen.count(5) == 3:
+            return {"action": 99, "bias_cdeg": [0.0] * 7}
+        return _steady(phase, state, stage)
+    envs = [BioloidEnv("flat", robots="bioloid") for _ in range(2)]
+    for env, walk in zip(envs, (envs[0].walk_fixed, envs[1]._walk_fixed_python)):
+        seen = []
+        env.reset(seed=4)
+        with pytest.raises(ValueError, match="action index"):
+            walk(policy, 300)
+    assert envs[0]._steps > 6
+    assert _after_walk(envs[0]) == _after_walk(envs[1])
