@@ -8,6 +8,7 @@ import sim2d
 from bipedq_core import chain
 from bipedq_core import profile as P
 from bipedq_core import task
+from sim2d import hotpath
 from sim2d.env import BioloidEnv, in_stable_region, reward_eq9
 from sim2d.terrain import SEESAW_FINISH_M
 from sim_helpers import rollout
@@ -224,6 +225,7 @@ def _start_gait():
                         extra_settle_cycles=7)
 
 
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
 @pytest.mark.parametrize("terrain, family, policy, max_steps, gait", [
     ("flat", "bioloid", _steady, 300, None),        # noisy sensors, the whole episode
     ("flat", "bioloid", _falling, 300, None),       # a fall mid-chunk: the generator rewound
@@ -252,6 +254,7 @@ def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, pol
             assert _after_walk(envs[0]) == _after_walk(envs[1])
 
 
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
 def test_a_policy_that_raises_mid_walk_leaves_the_c_walk_where_the_python_loop_leaves_it():
     def policy(phase, state, stage):       # walks, until the walk meets phase 5 a third time
         seen.append(phase)

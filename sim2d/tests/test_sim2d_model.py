@@ -1,5 +1,6 @@
 """The model: its C hot path equals the pure Python path; servo limits; input checks."""
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -176,3 +177,11 @@ def test_a_goal_out_of_range_is_refused_by_name_and_the_goals_before_it_are_kept
     goals[9] = P.GAIT_STAND_POSE[9]
     m.set_goals(goals)
     assert m.goals == goals
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler here")
+def test_with_a_compiler_the_c_hot_path_builds_with_the_firmwares_perception():
+    # _sensors.c is built with firmware/core's state.c and zmp.c; a broken include or source
+    # list would fall back to the Python path silently, three times slower
+    from sim2d import _accel
+    assert hotpath.AVAILABLE and all(p.is_file() for p in _accel._FIRMWARE_SOURCES + _accel._FIRMWARE_HEADERS)
