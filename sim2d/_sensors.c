@@ -205,15 +205,19 @@ static void perceive_registers(const sim2d_model *m, bq_perception_t *p, int32_t
     *stage = bq_seesaw_stage(s.pitch_cdeg[p->support_foot]);
 }
 
+/* The gait variant of env step `step` (GaitTable.cycle): its start cycle, or the gait's own. */
+static int32_t variant_of(const sim2d_fixed_walk *w, int32_t step)
+{
+    const int32_t cycle = (step > 0 ? step - 1 : 0) / 6;
+    return cycle < w->variants - 1 ? cycle : w->variants - 1;
+}
+
 /* The rows of noise the next phases need: up to chunk_phases of them, within max_steps. */
 static int32_t noise_rows_ahead(const sim2d_fixed_walk *w)
 {
     int32_t rows = 0, phase = w->phase;
     for (int32_t k = 0; k < w->chunk_phases && w->steps + k < w->max_steps; k++) {
-        const int32_t step = w->env_steps + k;
-        const int32_t cycle = (step > 0 ? step - 1 : 0) / 6;
-        const int32_t v = cycle < w->variants - 1 ? cycle : w->variants - 1;
-        rows += w->phase_cycles[7 * v + phase - 1];
+        rows += w->phase_cycles[7 * variant_of(w, w->env_steps + k) + phase - 1];
         phase = phase == 7 ? 2 : phase + 1;
     }
     return rows;
@@ -224,8 +228,7 @@ int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
     double *const model_noise = m->noise_z;
     int32_t status = SIM2D_WALK_DONE;
     while (w->steps < w->max_steps && !w->fallen && !w->crossed) {
-        const int32_t cycle = (w->env_steps > 0 ? w->env_steps - 1 : 0) / 6;   /* GaitTable.cycle */
-        const int32_t v = cycle < w->variants - 1 ? cycle : w->variants - 1;
+        const int32_t v = variant_of(w, w->env_steps);
         const int32_t *cycles_of = w->phase_cycles + 7 * v;
         const int32_t phase = w->phase, cycles = cycles_of[phase - 1];
         const int32_t slot = ((v * 7 + phase - 1) * (int32_t)BQ_STATE_STATE_COUNT + w->state) * 3 + w->stage;

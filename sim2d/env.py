@@ -229,15 +229,20 @@ class BioloidEnv(gym.Env):
         while steps < max_steps and not (self._fallen or self._crossed):
             p = self.perception
             key = (self.clock.phase, p.state, chain.seesaw_stage(self.registers[1][p.support_foot]))
-            choice = chosen.get(key)
-            if choice is None:
-                choice = chosen[key] = self._parse_action(policy(*key))
+            choice = self._fixed_choice(policy, chosen, key)
             if keys is not None:
                 keys.append(key)
             phase = self._walk_phase(*choice)
             total += reward_eq9(self.perception, phase, self.reward_lambda)
             steps += 1
         return steps, total
+
+    def _fixed_choice(self, policy, chosen: dict, key: tuple[int, int, int]) -> tuple[int, tuple[int, ...]]:
+        """The fixed policy's (action, rounded bias) for (phase, state, stage), asked once a walk."""
+        choice = chosen.get(key)
+        if choice is None:
+            choice = chosen[key] = self._parse_action(policy(*key))
+        return choice
 
     def _walk_fixed_c(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed's loop in C: the same phases, choices and state afterwards."""
@@ -249,11 +254,8 @@ class BioloidEnv(gym.Env):
 
         def fill_goals(slot: int) -> None:
             variant, phase, state, stage = walk.slot_key(slot)
-            key = (phase, state, stage)
-            choice = chosen.get(key)
-            if choice is None:
-                choice = chosen[key] = self._parse_action(policy(*key))
-            frames, _, start = self.gait.cycle(1 + 6 * variant)
+            choice = self._fixed_choice(policy, chosen, (phase, state, stage))
+            frames, _, start = self.gait.cycle(1 + 6 * variant)   # a step of the variant's cycle
             walk.fill(slot, self._goals(phase, *choice, frames, start))
 
         p = self.perception
