@@ -159,7 +159,7 @@ class BioloidEnv(gym.Env):
         self.observation_space, self.action_space = bioloid_spaces()
         self.model: BipedModel | None = None
         self._goal_cache: dict = {}
-        self._fixed_walk: hotpath.FixedWalk | None = None   # walk_fixed's C buffers, made on first use
+        self._fixed_walk: tuple | None = None   # walk_fixed's C buffers and gait variants, made on first use
 
     # ---- gym API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -219,7 +219,7 @@ class BioloidEnv(gym.Env):
         if self.model is None:
             raise RuntimeError("call reset() before walk_fixed()")
         # the C walk is sim2d's model's; another simulator's model (sim3d's) walks the loop
-        if type(self.model) is BipedModel and self.model.accelerated:
+        if isinstance(self.model, BipedModel) and self.model.accelerated:
             return self._walk_fixed_c(policy, max_steps, keys)
         return self._walk_fixed_python(policy, max_steps, keys)
 
@@ -246,16 +246,18 @@ class BioloidEnv(gym.Env):
 
     def _walk_fixed_c(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed's loop in C: the same phases, choices and state afterwards."""
-        walk = self._fixed_walk
-        if walk is None:
-            variants = [self.gait.cycle(1 + 6 * k)[1] for k in range(len(self.gait.start) + 1)]
-            walk = self._fixed_walk = hotpath.FixedWalk(variants)
+        if self._fixed_walk is None:
+            # per gait variant (GaitTable.start's cycles, then the gait's own): gait.cycle of a
+            # step in that cycle, (frames, phase cycles, start)
+            variants = [self.gait.cycle(1 + 6 * k) for k in range(len(self.gait.start) + 1)]
+            self._fixed_walk = hotpath.FixedWalk([cycles for _, cycles, _ in variants]), variants
+        walk, variants = self._fixed_walk
         chosen = {}
 
         def fill_goals(slot: int) -> None:
             variant, phase, state, stage = walk.slot_key(slot)
             choice = self._fixed_choice(policy, chosen, (phase, state, stage))
-            frames, _, start = self.gait.cycle(1 + 6 * variant)   # a step of the variant's cycle
+            frames, _, start = variants[variant]
             walk.fill(slot, self._goals(phase, *choice, frames, start))
 
         p = self.perception
@@ -283,8 +285,11 @@ class BioloidEnv(gym.Env):
         self.clock.phase_cycles = self.gait.cycle(self._steps + steps - 1)[1]
         self._steps += steps
         self._perceive(self.model.foot_registers())
-        self._crossed = (self.terrain == "seesaw" and not self._fallen
-                         and self.model.distance_m >= T.SEESAW_FINISH_M)
+        self._crossed = self._at_far_end()
+
+    def _at_far_end(self) -> bool:
+        """Standing at the seesaw's far end: the episode ends there (info's 'crossed')."""
+        return self.terrain == "seesaw" and not self._fallen and self.model.distance_m >= T.SEESAW_FINISH_M
 
     def _walk_phase(self, a: int, bias: tuple[int, ...]) -> int:
         """One gait phase of paradigm action a and bias (cdeg, rounded): returns the phase."""
@@ -298,8 +303,7 @@ class BioloidEnv(gym.Env):
         for _ in range(ran):
             self.clock.tick()
         self._perceive(registers)
-        self._crossed = (self.terrain == "seesaw" and not self._fallen
-                         and self.model.distance_m >= T.SEESAW_FINISH_M)
+        self._crossed = self._at_far_end()
         return phase
 
     def render(self):

@@ -127,9 +127,8 @@ def _walk_fixed(policy: FixedPolicy, env, max_steps: int, result: EvalResult) ->
         chosen[phase, state, stage] = (e, action["action"])
         return action
     keys = []
-    result.steps, _ = env.walk_fixed(act, max_steps, keys)
+    result.steps, _, result.distance_m = common.walk_fixed(env, act, max_steps, keys)
     result.experiences = [chosen[k][0] for k in keys]
     result.actions = [chosen[k][1] for k in keys]
-    result.distance_m = float(env.model.distance_m) if result.steps else 0.0
     result.fallen, result.crossed = env.fallen, env.crossed
     return result

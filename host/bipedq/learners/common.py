@@ -266,9 +266,15 @@ def _greedy_walk(env, learner: Learner, episode: int, seed: int, max_steps: int,
 
     def policy(phase, state, stage):
         return learner.act({"phase": phase, "state": state, "stage": stage}, episode, rng, True).env_action
-    steps, total = env.walk_fixed(policy, max_steps)
-    distance = float(env.model.distance_m) if steps else 0.0
+    steps, total, distance = walk_fixed(env, policy, max_steps)
     return EpisodeResult(episode, steps, distance, env.fallen, total, 0, env.crossed, env.robot_id, 0)
+
+
+def walk_fixed(env, policy, max_steps: int, keys: list | None = None) -> tuple[int, float, float]:
+    """env.walk_fixed (sim2d's and sim3d's env) and the distance a step-by-step walk reports:
+    (phases, Eq. 9 return, distance in m; 0 when no phase was walked)."""
+    steps, total = env.walk_fixed(policy, max_steps, keys)
+    return steps, total, float(env.model.distance_m) if steps else 0.0
 
 
 def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
