@@ -239,6 +239,7 @@ int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
             break;
         }
         if (sim2d_set_goals(m, w->slot_goals + 18 * (int64_t)slot) >= 0) { w->miss_slot = slot; status = SIM2D_BAD_GOAL; break; }
+        if (w->every_phase) w->slot_filled[slot] = 0;
         m->noise_z = w->noise + 8 * (int64_t)(w->noisy ? w->noise_next : 0);
         const int32_t ran = sim2d_walk(m, cycles, 1);
         if (w->noisy) w->noise_next += ran;

@@ -61,18 +61,20 @@ int32_t sim2d_set_goals(sim2d_model *m, const int32_t *goals);
  * policy's goals come from Python, per slot ((variant * 7 + phase - 1) * STATE_COUNT + state)
  * * 3 + stage: sim2d_walk_fixed returns SIM2D_NEED_GOALS with miss_slot when it meets an empty
  * one, SIM2D_NEED_NOISE with noise_want (the rows of the next phases) when the noise rows run
- * out, and is called again to go on. A variant is a gait cycle with its own phase cycles
- * (GaitTable.start's, then the gait's own, the last). */
+ * out, and is called again to go on. With every_phase a slot is emptied once its phase has
+ * taken its goals, so the policy is asked at every phase (a learner's episode). A variant is
+ * a gait cycle with its own phase cycles (GaitTable.start's, then the gait's own, the last). */
 enum { SIM2D_WALK_DONE = 0, SIM2D_NEED_GOALS = 1, SIM2D_NEED_NOISE = 2, SIM2D_BAD_GOAL = 3 };
 
 typedef struct {
     int32_t variants;
     const int32_t *phase_cycles;     /* variants x 7 */
     const int32_t *slot_goals;       /* slots x 18 */
-    const uint8_t *slot_filled;      /* slots */
+    uint8_t *slot_filled;            /* slots */
     int32_t miss_slot;
     double *noise;                   /* rows of 8 standard normal draws (zeros when not noisy) */
     int32_t noisy, noise_next, noise_rows, noise_want, chunk_phases;
+    int32_t every_phase;             /* 1: a slot's goals serve one phase (a policy that learns) */
     int32_t max_steps, steps;        /* phases of this walk: the most, and so far */
     int32_t env_steps;               /* the env's steps before the next phase (picks the variant) */
     int32_t phase, cycle_in_phase;   /* the gait clock (bipedq_core.chain.GaitClock) */

@@ -223,12 +223,26 @@ class BioloidEnv(gym.Env):
             return self._walk_fixed_c(policy, max_steps, keys)
         return self._walk_fixed_python(policy, max_steps, keys)
 
+    def walk_learning(self, act, learn, max_steps: int) -> tuple[int, float]:
+        """Walk on from reset() with a policy that may change at every phase (a learner's
+        episode): act(phase, state, stage) -> env action, asked at every phase; after each
+        phase learn(reward, phase, state, stage, terminal) with its Eq. 9 reward and the
+        (phase, state, stage) the next phase starts from, terminal on a fall or the seesaw
+        crossed; until then or max_steps phases. The walk step() calls would make, bit for bit,
+        in the same order (act, the phase, learn), without each phase's observation and info:
+        (phases walked, Eq. 9 return). On the C path the phases are walked in C, act and
+        learn called from Python between them."""
+        if self.model is None:
+            raise RuntimeError("call reset() before walk_learning()")
+        if isinstance(self.model, BipedModel) and self.model.accelerated:
+            return self._walk_learning_c(act, learn, max_steps)
+        return self._walk_learning_python(act, learn, max_steps)
+
     def _walk_fixed_python(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed phase by phase through _walk_phase, as step() walks."""
         chosen, steps, total = {}, 0, 0.0
         while steps < max_steps and not (self._fallen or self._crossed):
-            p = self.perception
-            key = (self.clock.phase, p.state, chain.seesaw_stage(self.registers[1][p.support_foot]))
+            key = self._phase_key()
             choice = self._fixed_choice(policy, chosen, key)
             if keys is not None:
                 keys.append(key)
@@ -236,6 +250,22 @@ class BioloidEnv(gym.Env):
             total += reward_eq9(self.perception, phase, self.reward_lambda)
             steps += 1
         return steps, total
+
+    def _walk_learning_python(self, act, learn, max_steps: int) -> tuple[int, float]:
+        """walk_learning phase by phase through _walk_phase, as step() walks."""
+        steps, total = 0, 0.0
+        while steps < max_steps and not (self._fallen or self._crossed):
+            phase = self._walk_phase(*self._parse_action(act(*self._phase_key())))
+            reward = reward_eq9(self.perception, phase, self.reward_lambda)
+            learn(reward, *self._phase_key(), self._fallen or self._crossed)
+            total += reward
+            steps += 1
+        return steps, total
+
+    def _phase_key(self) -> tuple[int, int, int]:
+        """(phase, state, stage) of the phase about to run: what a fixed policy reads."""
+        p = self.perception
+        return self.clock.phase, p.state, chain.seesaw_stage(self.registers[1][p.support_foot])
 
     def _fixed_choice(self, policy, chosen: dict, key: tuple[int, int, int]) -> tuple[int, tuple[int, ...]]:
         """The fixed policy's (action, rounded bias) for (phase, state, stage), asked once a walk."""
@@ -246,12 +276,7 @@ class BioloidEnv(gym.Env):
 
     def _walk_fixed_c(self, policy, max_steps: int, keys: list | None = None) -> tuple[int, float]:
         """walk_fixed's loop in C: the same phases, choices and state afterwards."""
-        if self._fixed_walk is None:
-            # per gait variant (GaitTable.start's cycles, then the gait's own): gait.cycle of a
-            # step in that cycle, (frames, phase cycles, start)
-            variants = [self.gait.cycle(1 + 6 * k) for k in range(len(self.gait.start) + 1)]
-            self._fixed_walk = hotpath.FixedWalk([cycles for _, cycles, _ in variants]), variants
-        walk, variants = self._fixed_walk
+        walk, variants = self._c_walk()
         chosen = {}
 
         def fill_goals(slot: int) -> None:
@@ -260,14 +285,7 @@ class BioloidEnv(gym.Env):
             frames, _, start = variants[variant]
             walk.fill(slot, self._goals(phase, *choice, frames, start))
 
-        p = self.perception
-        walk.begin(max_steps, self._steps, self.clock.phase, self.clock.cycle_in_phase, p.state,
-                   chain.seesaw_stage(self.registers[1][p.support_foot]), self._fallen or self._crossed,
-                   self.terrain == "seesaw", T.SEESAW_FINISH_M, self.model.start_x_m)
-        try:
-            self.model.walk_fixed(walk, fill_goals)
-        finally:       # the phases walked, also when the policy raised: as the Python loop leaves them
-            self._after_fixed_walk(walk)
+        self._run_c_walk(walk, fill_goals, max_steps, every_phase=False)
         steps = walk.w.steps
         total, lam = 0.0, self.reward_lambda
         r = walk.records[:, :steps].tolist()
@@ -276,6 +294,54 @@ class BioloidEnv(gym.Env):
         for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
             total += _reward_eq9(fallen, state, x, y, phase, lam)
         return steps, total
+
+    def _walk_learning_c(self, act, learn, max_steps: int) -> tuple[int, float]:
+        """walk_learning's loop in C: the goals asked for at every phase, learn() told each
+        phase's outcome before act() is asked for the next."""
+        walk, variants = self._c_walk()
+        w, lam, rewards = walk.w, self.reward_lambda, []
+
+        def learn_walked(phase: int, state: int, stage: int, terminal: bool) -> None:
+            i = w.steps - 1          # the phase last walked
+            reward = _reward_eq9(w.step_fallen[i], w.step_state[i], w.step_zmp_x[i], w.step_zmp_y[i],
+                                 w.step_phase[i], lam)
+            rewards.append(reward)
+            learn(reward, phase, state, stage, terminal)
+
+        def fill_goals(slot: int) -> None:
+            variant, phase, state, stage = walk.slot_key(slot)
+            if w.steps:
+                learn_walked(phase, state, stage, False)
+            frames, _, start = variants[variant]
+            walk.fill(slot, self._goals(phase, *self._parse_action(act(phase, state, stage)), frames, start))
+
+        self._run_c_walk(walk, fill_goals, max_steps, every_phase=True)
+        if w.steps:
+            learn_walked(w.phase, w.state, w.stage, bool(w.fallen or w.crossed))
+        total = 0.0
+        for reward in rewards:
+            total += reward
+        return w.steps, total
+
+    def _c_walk(self) -> tuple[hotpath.FixedWalk, list]:
+        """The C walk's buffers and, per gait variant (GaitTable.start's cycles, then the
+        gait's own), gait.cycle of a step in that cycle: (frames, phase cycles, start)."""
+        if self._fixed_walk is None:
+            variants = [self.gait.cycle(1 + 6 * k) for k in range(len(self.gait.start) + 1)]
+            self._fixed_walk = hotpath.FixedWalk([cycles for _, cycles, _ in variants]), variants
+        return self._fixed_walk
+
+    def _run_c_walk(self, walk: hotpath.FixedWalk, fill_goals, max_steps: int, every_phase: bool) -> None:
+        """Walk `walk` from the env's clock and perception to its end, fill_goals(slot)
+        setting each empty slot's goals, and leave the env as the phases walked leave it."""
+        phase, state, stage = self._phase_key()
+        walk.begin(max_steps, self._steps, phase, self.clock.cycle_in_phase, state, stage,
+                   self._fallen or self._crossed, self.terrain == "seesaw", T.SEESAW_FINISH_M,
+                   self.model.start_x_m, every_phase)
+        try:
+            self.model.walk_fixed(walk, fill_goals)
+        finally:       # the phases walked, also when the policy raised: as the Python loop leaves them
+            self._after_fixed_walk(walk)
 
     def _after_fixed_walk(self, walk: hotpath.FixedWalk) -> None:
         steps = walk.w.steps

@@ -133,6 +133,7 @@ class FixedWalk:
         self.slot_filled = np.zeros(self.variants * self.slots_per_variant, np.uint8)
         self.noise = np.zeros((self.CHUNK_PHASES * int(self.phase_cycles.max()), 8))
         self.records = np.zeros((7, 0), np.int32)
+        self.step_goals: list[list[int]] = []
         w = self.ffi.new("sim2d_fixed_walk *")
         w.variants, w.chunk_phases = self.variants, self.CHUNK_PHASES
         w.phase_cycles = self._ptr(self.phase_cycles, "int32_t *")
@@ -145,18 +146,22 @@ class FixedWalk:
         return self.ffi.cast(kind, a.ctypes.data)
 
     def begin(self, max_steps: int, env_steps: int, phase: int, cycle_in_phase: int, state: int,
-              stage: int, fallen: bool, seesaw: bool, finish_m: float, start_x_m: float) -> None:
-        """A new walk (a new policy: no slot filled) from the env's gait clock and perception."""
+              stage: int, fallen: bool, seesaw: bool, finish_m: float, start_x_m: float,
+              every_phase: bool = False) -> None:
+        """A new walk (a new policy: no slot filled) from the env's gait clock and perception;
+        every_phase: each slot filled serves one phase (the goals are asked for at every phase)."""
         if self.records.shape[1] < max_steps:
             self.records = np.zeros((7, max_steps), np.int32)
             for k, name in enumerate(("step_slot", "step_ran", "step_phase", "step_state",
                                       "step_zmp_x", "step_zmp_y", "step_fallen")):
                 setattr(self.w, name, self._ptr(self.records[k], "int32_t *"))
         self.slot_filled[:] = 0
+        self.step_goals = []    # every_phase: the goals of each phase, in the order walked
         w = self.w
         w.max_steps, w.steps, w.env_steps = max_steps, 0, env_steps
         w.phase, w.cycle_in_phase, w.state, w.stage = phase, cycle_in_phase, state, stage
         w.fallen, w.crossed, w.seesaw = int(fallen), 0, int(seesaw)
+        w.every_phase = int(every_phase)
         w.finish_m, w.start_x_m = finish_m, start_x_m
 
     def slot_key(self, slot: int) -> tuple[int, int, int, int]:
@@ -167,8 +172,11 @@ class FixedWalk:
         return variant, phase0 + 1, state, stage
 
     def fill(self, slot: int, goals: list[int]) -> None:
+        """A slot's goals; with every_phase, the goals of the next phase walked (step_goals)."""
         self.slot_goals[slot] = goals
         self.slot_filled[slot] = 1
+        if self.w.every_phase:
+            self.step_goals.append(goals)
 
     def run(self, c: CHotPath) -> int:
         """sim2d_walk_fixed on the model of `c`: a SIM2D_* status."""

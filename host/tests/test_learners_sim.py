@@ -410,6 +410,35 @@ def test_a_greedy_evaluation_through_walk_fixed_is_the_step_by_step_episode(caq_
 
 
 @pytest.mark.parametrize("terrain", ["flat", "seesaw"])
+def test_a_training_episode_through_walk_learning_is_the_step_by_step_episode(caq_flat, terrain):
+    # run_episode walks a learner's episode through the env's walk_learning (act, the phase,
+    # learn): the same episodes, the same draws and the same learned arrays as step by step,
+    # for DAQ, CAQ and KTL, learning or only exploring.
+    from bipedq.learners.ktl import KTL, load_experience
+    from bipedq.learners.trainer import make_learner
+    out, _ = caq_flat
+    experiences = [load_experience(out), load_experience(out)]
+
+    def learners():
+        daq, caq = make_learner(RunConfig("daq", "flat", 1)), make_learner(RunConfig("caq", "flat", 1))
+        caq.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])
+        return [daq, caq, KTL(experiences)]
+
+    env = common.make_env(terrain, robots="bioloid")
+    walked = []
+    for learn in (True, False):
+        for fast, stepwise in zip(learners(), learners()):
+            for episode in range(4):
+                rng = common.episode_rng(5, episode)
+                expected = common._episode(env, stepwise, episode, 5, 80, rng, learn, False)
+                assert common.run_episode(env, fast, episode, 5, 80, learn) == expected
+                walked.append((expected.steps, expected.random_steps))
+            for name, array in stepwise.arrays().items():
+                assert np.array_equal(fast.arrays()[name], array), name
+    assert len(set(walked)) > 3 and max(s for s, _ in walked) > 20 and max(r for _, r in walked) > 0
+
+
+@pytest.mark.parametrize("terrain", ["flat", "seesaw"])
 def test_a_table_or_gait_walked_through_walk_fixed_is_the_step_by_step_walk(caq_flat, terrain):
     # evaluate.walk takes a FixedPolicy (a table, a constant or per-phase gait, a KTL switch)
     # through the env's walk_fixed: every phase's action and experience, the distance, the fall

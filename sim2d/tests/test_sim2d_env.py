@@ -254,6 +254,72 @@ def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, pol
             assert _after_walk(envs[0]) == _after_walk(envs[1])
 
 
+class _Learning:
+    """A policy that changes at every phase, as a learner's does: a base policy's action with
+    a bias that turns on the phases asked and the last reward; every call to it recorded."""
+
+    def __init__(self, base):
+        self.base, self.calls, self.last_reward = base, [], 0.0
+
+    def act(self, phase, state, stage):
+        self.calls.append(("act", phase, state, stage))
+        action = self.base(phase, state, stage)
+        bias = list(action["bias_cdeg"])
+        bias[1] += (len(self.calls) % 5 - 2) * 15.0 + 10.0 * self.last_reward
+        return {"action": action["action"], "bias_cdeg": bias}
+
+    def learn(self, reward, phase, state, stage, terminal):
+        self.calls.append(("learn", reward, phase, state, stage, terminal))
+        self.last_reward = reward
+
+
+def _learning_step_by_step(env, agent, max_steps, obs):
+    """walk_learning's walk through step(), from reset()'s observation."""
+    steps, total = 0, 0.0
+    while steps < max_steps:
+        obs, reward, terminated, _, _ = env.step(agent.act(obs["phase"], obs["state"], obs["stage"]))
+        agent.learn(reward, obs["phase"], obs["state"], obs["stage"], terminated)
+        steps, total = steps + 1, total + reward
+        if terminated:
+            break
+    return steps, total
+
+
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
+@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", [
+    ("flat", "bioloid", _steady, 300, None),        # noisy sensors, the whole episode
+    ("flat", "bioloid", _falling, 300, None),       # a fall mid-chunk: the generator rewound
+    ("seesaw", "bioloid", lambda *k: {"action": 0, "bias_cdeg": [0.0] * 7}, 100, None),  # the far end
+    ("uphill", "bioloid", _steady, 37, None),       # stopped within a chunk of noise
+    ("downhill", None, _steady, 45, None),          # the nominal robot: no sensor noise
+    ("flat", "bioloid", _steady, 60, _start_gait()),  # start cycles with their own phase cycles
+])
+def test_walk_learning_in_c_is_its_python_loop_and_the_step_by_step_walk(terrain, family, policy, max_steps,
+                                                                         gait):
+    # A learner's episode: asked at every phase, told each phase's reward and next (phase,
+    # state, stage) before the next is asked. The C walk, its Python loop and step() give the
+    # same calls, walk and return, and leave the env and model the same.
+    kwargs = {"robots": family} if family else {}
+    if gait is not None:
+        kwargs["gait"] = gait
+    envs = [BioloidEnv(terrain, **kwargs) for _ in range(3)]
+    ended = set()
+    for seed in (11, 12):
+        agents = [_Learning(policy) for _ in envs]
+        observations = [env.reset(seed=seed)[0] for env in envs]
+        assert envs[0].model.accelerated
+        walks = [envs[0].walk_learning(agents[0].act, agents[0].learn, max_steps),
+                 envs[1]._walk_learning_python(agents[1].act, agents[1].learn, max_steps),
+                 _learning_step_by_step(envs[2], agents[2], max_steps, observations[2])]
+        assert walks[0] == walks[1] == walks[2] and walks[0][0] > 0
+        assert agents[0].calls == agents[1].calls == agents[2].calls
+        assert sum(call[0] == "act" for call in agents[0].calls) == walks[0][0]   # asked at every phase
+        assert _after_walk(envs[0]) == _after_walk(envs[1]) == _after_walk(envs[2])
+        ended.add("fallen" if envs[0].fallen else "crossed" if envs[0].crossed else "walked")
+    expected = {"seesaw": "crossed", "flat": "fallen" if policy is _falling else "walked"}.get(terrain, "walked")
+    assert expected in ended
+
+
 @pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
 def test_a_policy_that_raises_mid_walk_leaves_the_c_walk_where_the_python_loop_leaves_it():
     def policy(phase, state, stage):       # walks, until the walk meets phase 5 a third time

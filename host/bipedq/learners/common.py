@@ -240,7 +240,10 @@ def run_episode(env, learner: Learner, episode: int, seed: int, max_steps: int,
                 learn: bool = True) -> EpisodeResult:
     """Algorithms 1 and 2's inner loop: perceive s, act, observe r and s', update, s <- s',
     until the episode ends (a fall, or the seesaw crossed) or max_steps phases."""
-    return _episode(env, learner, episode, seed, max_steps, episode_rng(seed, episode), learn, False)
+    rng = episode_rng(seed, episode)
+    if hasattr(env, "walk_learning"):     # sim2d's and sim3d's env: the same episode, leaner
+        return _learning_walk(env, learner, episode, seed, max_steps, rng, learn)
+    return _episode(env, learner, episode, seed, max_steps, rng, learn, False)
 
 
 def evaluate_greedy(env, learner: Learner, episode: int, seed: int, max_steps: int,
@@ -268,6 +271,34 @@ def _greedy_walk(env, learner: Learner, episode: int, seed: int, max_steps: int,
         return learner.act({"phase": phase, "state": state, "stage": stage}, episode, rng, True).env_action
     steps, total, distance = walk_fixed(env, policy, max_steps)
     return EpisodeResult(episode, steps, distance, env.fallen, total, 0, env.crossed, env.robot_id, 0)
+
+
+def _learning_walk(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
+                   learn: bool) -> EpisodeResult:
+    """_episode's loop through the env's walk_learning: DAQ, CAQ and KTL read only an
+    observation's phase, state and stage, so each phase's observation is just those."""
+    _, info = reset(env, env_seed(seed, episode))
+    if info.get("fallen", False):        # a robot that fell while settling walks nothing
+        return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
+    walking = [None, None]               # the phase being walked: its observation and decision
+    randoms = 0
+
+    def act(phase: int, state: int, stage: int) -> dict:
+        nonlocal randoms
+        obs = {"phase": phase, "state": state, "stage": stage}
+        decision = learner.act(obs, episode, rng, False)
+        randoms += decision.explored
+        walking[0], walking[1] = obs, decision
+        return decision.env_action
+
+    def learned(reward: float, phase: int, state: int, stage: int, terminal: bool) -> None:
+        if learn:
+            learner.learn(walking[0], walking[1], reward, {"phase": phase, "state": state, "stage": stage},
+                          terminal)
+
+    steps, total = env.walk_learning(act, learned, max_steps)
+    distance = float(env.model.distance_m) if steps else 0.0
+    return EpisodeResult(episode, steps, distance, env.fallen, total, randoms, env.crossed, env.robot_id, 0)
 
 
 def walk_fixed(env, policy, max_steps: int, keys: list | None = None) -> tuple[int, float, float]:
