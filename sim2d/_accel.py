@@ -15,10 +15,14 @@ from pathlib import Path
 
 _SOURCE = Path(__file__).with_name("_sensors.c")
 _HEADER = _SOURCE.with_name("_sensors.h")   # the C declarations, also the cffi cdef
-# The firmware's perception, compiled in beside it: a greedy walk perceives as the robot does.
+# The firmware's perception and goal positions, compiled in beside it: a walk in C perceives
+# and turns actions into goals as the robot does.
 _FIRMWARE_CORE = Path(__file__).resolve().parent.parent / "firmware" / "core"
-_FIRMWARE_SOURCES = tuple(_FIRMWARE_CORE / n for n in ("state.c", "zmp.c"))
-_FIRMWARE_HEADERS = tuple(_FIRMWARE_CORE / n for n in ("state.h", "zmp.h", "gen/bq_profile.h", "gen/bq_messages.h"))
+_FIRMWARE_HAL = _FIRMWARE_CORE.parent / "hal"
+_FIRMWARE_SOURCES = tuple(_FIRMWARE_CORE / n for n in ("state.c", "zmp.c", "policy.c", "gen/bq_profile.c"))
+_FIRMWARE_HEADERS = (*(_FIRMWARE_CORE / n for n in ("state.h", "zmp.h", "policy.h", "table_format.h", "gen/bq_profile.h",
+                                                    "gen/bq_messages.h", "gen/bq_table_layout.h")),
+                     _FIRMWARE_HAL / "hal.h")
 
 
 def build_dir(name: str, env_var: str) -> Path:
@@ -41,7 +45,7 @@ _CFLAGS = ["-O2", "-shared", "-fPIC", "-std=c11", "-ffp-contract=off", "-fno-fas
 
 def build_library(source: Path, header: Path, stem: str, where: Path,
                   extra_sources: tuple[Path, ...] = (), extra_headers: tuple[Path, ...] = (),
-                  include_dir: Path | None = None) -> Path | None:
+                  include_dirs: tuple[Path, ...] = ()) -> Path | None:
     """source (which includes header) and extra_sources compiled to where/stem_TAG.so, TAG the
     hash of every source and header and the flags, written atomically; None without a
     compiler or if it does not compile. sim3d's servo steps are built by this too."""
@@ -60,7 +64,7 @@ def build_library(source: Path, header: Path, stem: str, where: Path,
     fd, tmp = tempfile.mkstemp(dir=where, suffix=".so")
     os.close(fd)
     try:
-        includes = ["-I", str(include_dir)] if include_dir is not None else []
+        includes = [arg for d in include_dirs for arg in ("-I", str(d))]
         subprocess.run([cc, *_CFLAGS, *includes, "-o", tmp, str(source), *map(str, extra_sources), "-lm"], check=True,
                        capture_output=True, timeout=60)
         os.replace(tmp, target)
@@ -79,7 +83,7 @@ def load():
     try:
         import cffi
         path = build_library(_SOURCE, _HEADER, "sim2d_sensors", build_dir("bipedq-sim2d", "SIM2D_BUILD_DIR"),
-                             _FIRMWARE_SOURCES, _FIRMWARE_HEADERS, _FIRMWARE_CORE)
+                             _FIRMWARE_SOURCES, _FIRMWARE_HEADERS, (_FIRMWARE_CORE, _FIRMWARE_HAL))
         if path is None:
             return None
         ffi = cffi.FFI()

@@ -13,6 +13,7 @@
 
 #include "_sensors.h"
 #include "state.h"             /* the firmware's perception (firmware/core), built in beside this */
+#include "policy.h"            /* the firmware's goal positions, built in beside this too */
 #include "gen/bq_profile.h"
 
 static void read_plane(const sim2d_model *m, const sim2d_plane *p)
@@ -259,9 +260,33 @@ int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
         w->step_slot[i] = slot; w->step_ran[i] = ran; w->step_phase[i] = phase;
         w->step_state[i] = p.state; w->step_zmp_x[i] = p.zmp.x_dmm; w->step_zmp_y[i] = p.zmp.y_dmm;
         w->step_fallen[i] = p.fallen;
+        for (int j = 0; j < 18; j++) w->step_goals[18 * (int64_t)i + j] = w->slot_goals[18 * (int64_t)slot + j];
         w->steps++;
         w->env_steps++;
     }
     m->noise_z = model_noise;
     return status;
+}
+
+/* BioloidEnv._goals, bit for bit: theta = the gait's action deltas + the bias rounded half
+ * to even (Python's round; nearbyint in the default rounding mode), then the firmware's
+ * bq_goal_positions on the slot's keyframe. */
+int32_t sim2d_fill_goals(sim2d_fixed_walk *w, int32_t slot, int32_t action, const double *bias_cdeg)
+{
+    if (action < 0 || action >= (int32_t)BQ_TABLE_ACTIONS) return 0;
+    int32_t theta_cdeg[BQ_TABLE_ELEMENTS];
+    for (int k = 0; k < (int)BQ_TABLE_ELEMENTS; k++) {
+        const double b = bias_cdeg[k];
+        if (!(fabs(b) <= 1e6)) return 0;       /* nan, inf or too large for int32: Python's path */
+        theta_cdeg[k] = w->action_delta_cdeg[action * (int32_t)BQ_TABLE_ELEMENTS + k] + (int32_t)nearbyint(b);
+    }
+    const int32_t per_variant = 7 * (int32_t)BQ_STATE_STATE_COUNT * 3;
+    const int32_t v = slot / per_variant, phase = (slot % per_variant) / ((int32_t)BQ_STATE_STATE_COUNT * 3) + 1;
+    const int32_t *frame = w->keyframes + (v * 7 + phase - 1) * 18;
+    uint16_t pose[18], goals[18];
+    for (int j = 0; j < 18; j++) pose[j] = (uint16_t)frame[j];
+    bq_goal_positions(pose, theta_cdeg, goals);
+    for (int j = 0; j < 18; j++) w->slot_goals[18 * (int64_t)slot + j] = goals[j];
+    w->slot_filled[slot] = 1;
+    return 1;
 }

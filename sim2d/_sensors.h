@@ -69,7 +69,9 @@ enum { SIM2D_WALK_DONE = 0, SIM2D_NEED_GOALS = 1, SIM2D_NEED_NOISE = 2, SIM2D_BA
 typedef struct {
     int32_t variants;
     const int32_t *phase_cycles;     /* variants x 7 */
-    const int32_t *slot_goals;       /* slots x 18 */
+    int32_t *slot_goals;             /* slots x 18 */
+    const int32_t *keyframes;        /* variants x 7 x 18: each phase's keyframe (counts) */
+    const int32_t *action_delta_cdeg;    /* 16 x 7: the gait's paradigm actions (Eq. 3) */
     uint8_t *slot_filled;            /* slots */
     int32_t miss_slot;
     double *noise;                   /* rows of 8 standard normal draws (zeros when not noisy) */
@@ -84,6 +86,10 @@ typedef struct {
     double finish_m, start_x_m;      /* the seesaw's far end; the torso's x when built */
     /* per phase walked: its slot, control cycles run, phase, and the perception after it */
     int32_t *step_slot, *step_ran, *step_phase, *step_state, *step_zmp_x, *step_zmp_y, *step_fallen;
+    int32_t *step_goals;             /* per phase walked: the 18 goals it ran */
 } sim2d_fixed_walk;
 
 int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w);
+/* Fill a slot with the goals of a paradigm action and its bias (cdeg, 7 doubles): 1; or 0,
+ * filling nothing, for an action outside 0..15 or a bias not finite or beyond 1e6 cdeg. */
+int32_t sim2d_fill_goals(sim2d_fixed_walk *w, int32_t slot, int32_t action, const double *bias_cdeg);

@@ -312,8 +312,10 @@ class BioloidEnv(gym.Env):
             variant, phase, state, stage = walk.slot_key(slot)
             if w.steps:
                 learn_walked(phase, state, stage, False)
-            frames, _, start = variants[variant]
-            walk.fill(slot, self._goals(phase, *self._parse_action(act(phase, state, stage)), frames, start))
+            action = act(phase, state, stage)
+            if not walk.fill_action(slot, action):
+                frames, _, start = variants[variant]
+                walk.fill(slot, self._goals(phase, *self._parse_action(action), frames, start))
 
         self._run_c_walk(walk, fill_goals, max_steps, every_phase=True)
         if w.steps:
@@ -328,7 +330,10 @@ class BioloidEnv(gym.Env):
         gait's own), gait.cycle of a step in that cycle: (frames, phase cycles, start)."""
         if self._fixed_walk is None:
             variants = [self.gait.cycle(1 + 6 * k) for k in range(len(self.gait.start) + 1)]
-            self._fixed_walk = hotpath.FixedWalk([cycles for _, cycles, _ in variants]), variants
+            walk = hotpath.FixedWalk([cycles for _, cycles, _ in variants],
+                                     [frames or self.gait.keyframes for frames, _, _ in variants],
+                                     self.gait.action_delta_cdeg)
+            self._fixed_walk = walk, variants
         return self._fixed_walk
 
     def _run_c_walk(self, walk: hotpath.FixedWalk, fill_goals, max_steps: int, every_phase: bool) -> None:

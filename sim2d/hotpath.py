@@ -124,21 +124,25 @@ class FixedWalk:
 
     CHUNK_PHASES = 32   # noise is drawn this many phases ahead (a fall rewinds the generator)
 
-    def __init__(self, phase_cycles: list[tuple[int, ...]]):
+    def __init__(self, phase_cycles: list[tuple[int, ...]], keyframes: list, action_delta_cdeg):
         self.ffi, self.lib = _ACCEL
         self.variants = len(phase_cycles)
         self.slots_per_variant = 7 * P.STATE_STATE_COUNT * 3
         self.phase_cycles = np.ascontiguousarray(phase_cycles, dtype=np.int32)
+        self.keyframes = np.ascontiguousarray(keyframes, dtype=np.int32)       # variants x 7 x 18
+        self.action_delta_cdeg = np.ascontiguousarray(action_delta_cdeg, dtype=np.int32)  # 16 x 7
         self.slot_goals = np.zeros((self.variants * self.slots_per_variant, P.ROBOT_SERVO_COUNT), np.int32)
         self.slot_filled = np.zeros(self.variants * self.slots_per_variant, np.uint8)
         self.noise = np.zeros((self.CHUNK_PHASES * int(self.phase_cycles.max()), 8))
         self.records = np.zeros((7, 0), np.int32)
-        self.step_goals: list[list[int]] = []
+        self.step_goals = np.zeros((0, P.ROBOT_SERVO_COUNT), np.int32)
         w = self.ffi.new("sim2d_fixed_walk *")
         w.variants, w.chunk_phases = self.variants, self.CHUNK_PHASES
         w.phase_cycles = self._ptr(self.phase_cycles, "int32_t *")
         w.slot_goals = self._ptr(self.slot_goals, "int32_t *")
         w.slot_filled = self._ptr(self.slot_filled, "uint8_t *")
+        w.keyframes = self._ptr(self.keyframes, "int32_t *")
+        w.action_delta_cdeg = self._ptr(self.action_delta_cdeg, "int32_t *")
         w.noise = self._ptr(self.noise, "double *")
         self.w = w
 
@@ -155,8 +159,9 @@ class FixedWalk:
             for k, name in enumerate(("step_slot", "step_ran", "step_phase", "step_state",
                                       "step_zmp_x", "step_zmp_y", "step_fallen")):
                 setattr(self.w, name, self._ptr(self.records[k], "int32_t *"))
+            self.step_goals = np.zeros((max_steps, P.ROBOT_SERVO_COUNT), np.int32)
+            self.w.step_goals = self._ptr(self.step_goals, "int32_t *")
         self.slot_filled[:] = 0
-        self.step_goals = []    # every_phase: the goals of each phase, in the order walked
         w = self.w
         w.max_steps, w.steps, w.env_steps = max_steps, 0, env_steps
         w.phase, w.cycle_in_phase, w.state, w.stage = phase, cycle_in_phase, state, stage
@@ -172,11 +177,22 @@ class FixedWalk:
         return variant, phase0 + 1, state, stage
 
     def fill(self, slot: int, goals: list[int]) -> None:
-        """A slot's goals; with every_phase, the goals of the next phase walked (step_goals)."""
         self.slot_goals[slot] = goals
         self.slot_filled[slot] = 1
-        if self.w.every_phase:
-            self.step_goals.append(goals)
+
+    def fill_action(self, slot: int, action) -> bool:
+        """fill() from an env action in C (sim2d_fill_goals: the gait's action deltas, the
+        bias rounded, the firmware's goal positions), when it is {"action": an int 0..15,
+        "bias_cdeg": 7 float64s} with a finite bias within 1e6 cdeg: True when filled. Any
+        other action is left to the env's own path, which also names what is wrong with it."""
+        try:
+            a, bias = action["action"], action["bias_cdeg"]
+        except (KeyError, TypeError, IndexError):
+            return False
+        if type(a) is not int or not 0 <= a < 16 or type(bias) is not np.ndarray \
+                or bias.dtype != np.float64 or bias.shape != (7,) or not bias.flags.c_contiguous:
+            return False
+        return self.lib.sim2d_fill_goals(self.w, slot, a, self.ffi.from_buffer("double[]", bias)) == 1
 
     def run(self, c: CHotPath) -> int:
         """sim2d_walk_fixed on the model of `c`: a SIM2D_* status."""

@@ -574,15 +574,9 @@ class BipedModel:
         if w.noisy and w.noise_next < w.noise_rows:  # ended within the rows drawn: as a fall leaves it
             self.rng.bit_generator.state = chunk_start
             self.rng.standard_normal(out=walk.noise[:w.noise_next])
-        # a slot's goals, or with every_phase each phase's own (a slot refilled since)
-        step_goals = walk.step_goals if w.every_phase else None
-        last_slot = None
-        for k, (slot, ran) in enumerate(zip(walk.records[0, :w.steps].tolist(), walk.records[1, :w.steps].tolist())):
-            if step_goals is not None or slot != last_slot:
-                goals = list(step_goals[k]) if step_goals is not None else walk.slot_goals[slot].tolist()
-                if goals != self.goals:
-                    self.goals = goals
-                last_slot = slot
+        for goals, ran in zip(walk.step_goals[:w.steps].tolist(), walk.records[1, :w.steps].tolist()):
+            if goals != self.goals:     # set_goals' rule: a new list only when the goals change
+                self.goals = goals
             self._note_unmodelled_periods(ran)
             self.cycles += ran
         self._registers = self._c.registers()

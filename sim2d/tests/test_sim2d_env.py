@@ -258,6 +258,7 @@ class _Learning:
     """A policy that changes at every phase, as a learner's does: a base policy's action with
     a bias that turns on the phases asked and the last reward; every call to it recorded."""
 
+
     def __init__(self, base):
         self.base, self.calls, self.last_reward = base, [], 0.0
 
@@ -266,7 +267,9 @@ class _Learning:
         action = self.base(phase, state, stage)
         bias = list(action["bias_cdeg"])
         bias[1] += (len(self.calls) % 5 - 2) * 15.0 + 10.0 * self.last_reward
-        return {"action": action["action"], "bias_cdeg": bias}
+        bias[2] += 0.5 * (len(self.calls) % 4)        # halves: rounded to even
+        # a learner's float64 array (goals made in C), and now and then a list (the env's path)
+        return {"action": action["action"], "bias_cdeg": bias if len(self.calls) % 3 == 0 else np.array(bias)}
 
     def learn(self, reward, phase, state, stage, terminal):
         self.calls.append(("learn", reward, phase, state, stage, terminal))
