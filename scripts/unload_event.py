@@ -20,7 +20,8 @@ env builds its models with, or a RobotParams field. Nothing in sim2d is patched.
 that 'falls', the cycles on which the rule fires and, on the first, both planes' sole contact
 loads and centre-of-mass accelerations. --trace ROBOT prints, for the cycles around
 the first one, per physics step: each plane's (sagittal, lateral) contact normal force per
-sole and on the torso (pymunk arbiters' total_impulse / dt, through the public API), each
+sole and on the torso (pymunk arbiters' total_impulse / dt: pymunk's API; the floor's side of a
+contact through sim2d.pymunk_batch, as its segments have no pymunk Shape), each
 sole's lowest point and vertical velocity, the plane's centre-of-mass vertical velocity and
 acceleration, the torso pitch, the support leg's length change handed to the lateral plane,
 and the foot boards' readings (a foot's load is the mean of both planes' contact loads; the
@@ -42,6 +43,7 @@ import pymunk
 from bipedq_core import profile as P
 from bipedq_core import task
 from sim2d import model as M
+from sim2d import pymunk_batch as PB
 from sim2d.env import BioloidEnv
 from sim2d.family import load_family
 from sim2d.model import PhysicsSettings, fallen_by_registers
@@ -176,8 +178,7 @@ def _plane_snapshot(plane):
     for body in plane.bodies.values():
         def each(arb, body=body):
             nonlocal torso_n, other_n
-            a, b = arb.shapes
-            if a.body.body_type != pymunk.Body.STATIC and b.body.body_type != pymunk.Body.STATIC:
+            if pymunk.Body.STATIC not in PB.arbiter_body_types(arb):
                 return   # robot on robot (the filter's group keeps these out)
             n = abs(arb.total_impulse.dot(arb.normal)) / dt
             if body in feet:

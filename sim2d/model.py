@@ -149,6 +149,7 @@ class Plane:
         self._goal_rad: dict[tuple[int, int], float] = {}   # (servo, count) -> joint angle, memoised
         self.feet: tuple[pymunk.Body, pymunk.Body] | None = None
         self.bones: list = []  # (body, local start, local end, width m): for drawing only
+        self.ground: PB.StaticSegments | None = None   # the floor (terrain.add_ground)
         self.sole_half_m = 0.0
         self.batched: PB.BatchedSpace | None = None  # by finish()
 
@@ -309,7 +310,7 @@ class Plane:
     def finish(self) -> None:
         """The plane is built: from here on it is stepped and read in batches."""
         self._foot_id_pair = (self.feet[RIGHT].id, self.feet[LEFT].id)
-        self.batched = PB.BatchedSpace(self.space)
+        self.batched = PB.BatchedSpace(self.space, keep=[self.ground])
         # batch rows follow the space's body order: map names to rows through the ids
         order = self.batched.body_ids()
         self._row = {name: order.index(b.id) for name, b in self.bodies.items()}
@@ -373,7 +374,7 @@ class BipedModel:
 
     def _build_sagittal(self, pose) -> None:
         pl, r = self.sag, self.robot
-        T.add_ground(pl.space, r.floor)
+        pl.ground = T.add_ground(pl.space, r.floor)
         if self.terrain_name == "seesaw":
             board, rest, _ = T.add_seesaw(pl.space)
             self.terrain.board = board
@@ -436,7 +437,7 @@ class BipedModel:
 
     def _build_lateral(self, pose) -> None:
         pl, r = self.lat, self.robot
-        T.add_ground(pl.space, r.floor, lateral=True)
+        pl.ground = T.add_ground(pl.space, r.floor, lateral=True)
         q = lambda i: self._q(i, pose)  # noqa: E731
         lengths = [self.leg_length_m(RIGHT), self.leg_length_m(LEFT)]
         ankle_r = (-B.HIP_HALF_WIDTH_M, r.foot.length_m)

@@ -24,6 +24,11 @@ reason:
   without the properties' wrappers and pymunk's typing __setattr__; _sensors.c's
   sim2d_set_goals calls the same three by address.
 
+- `Space._space`, `Body._body` with `cpSegmentShapeNew`, `cpShapeSetFriction`,
+  `cpShapeSetFilter`, `cpSpaceAddShape`, `cpShapeFree`: the floor's segments (StaticSegments),
+  the calls pymunk's Segment and Space.add make, without a Python object per segment; and
+  `Arbiter._arbiter` with `cpArbiterGetBodies`: which bodies a contact with them touches.
+
 It also holds sim2d's bodies, shapes and joints: pymunk's own classes, without the Python-level
 __setattr__ their typing mixin adds to every attribute set (Body, Segment, ... below).
 """
@@ -93,6 +98,46 @@ class DampedRotarySpring(_SetsDirectly, pymunk.DampedRotarySpring):
     pass
 
 
+def _free_shape(shape) -> None:
+    """As pymunk frees its shapes: out of the space it is still in, then freed."""
+    space = lib.cpShapeGetSpace(shape)
+    if space != ffi.NULL:
+        lib.cpSpaceRemoveShape(space, shape)
+    lib.cpShapeFree(shape)
+
+
+class StaticSegments:
+    """Segments on a space's static body (the floor), made and added by the Chipmunk calls
+    pymunk's Segment and Space.add make, in the same order, so Chipmunk holds the same floor;
+    but with no pymunk Shape per segment. An uneven floor is some 80 segments, built at every
+    reset, and pymunk's Python around each cost a quarter of a reset. Pymunk's own views
+    (Space.shapes, Arbiter.shapes) do not see them: sim2d reads contacts through the batch
+    calls, and draws the floor from `segments`. The shapes live as long as this object: keep
+    it with the space (BatchedSpace(keep=...))."""
+
+    def __init__(self, space: pymunk.Space, segments: list, radius: float, friction: float,
+                 shape_filter: pymunk.ShapeFilter):
+        self.segments = [(tuple(a), tuple(b)) for a, b in segments]
+        self.radius = radius
+        body, cp_space = space.static_body._body, space._space
+        self._shapes = []
+        for a, b in self.segments:
+            shape = ffi.gc(lib.cpSegmentShapeNew(body, a, b, radius), _free_shape)
+            lib.cpShapeSetFriction(shape, friction)
+            lib.cpShapeSetFilter(shape, shape_filter)
+            lib.cpSpaceAddShape(cp_space, shape)
+            self._shapes.append(shape)
+
+
+def arbiter_body_types(arbiter: pymunk.Arbiter) -> tuple[int, int]:
+    """The body types (pymunk.Body.DYNAMIC, STATIC, ...) of an arbiter's two bodies, read
+    through `Arbiter._arbiter` and cpArbiterGetBodies: Arbiter.shapes needs a pymunk Shape for
+    each of its shapes, and the floor's (StaticSegments) have none."""
+    a, b = ffi.new("cpBody *[1]"), ffi.new("cpBody *[1]")
+    lib.cpArbiterGetBodies(arbiter._arbiter, a, b)
+    return lib.cpBodyGetType(a[0]), lib.cpBodyGetType(b[0])
+
+
 def address(cdata) -> int:
     """A pointer of pymunk's ffi as an integer (another ffi casts it back)."""
     return int(ffi.cast("uintptr_t", cdata))
@@ -110,8 +155,9 @@ class BatchedSpace:
     """A built pymunk.Space stepped and read through the bare C calls. Build it once every
     body, shape and constraint is in: nothing may be added or removed afterwards."""
 
-    def __init__(self, space: pymunk.Space):
+    def __init__(self, space: pymunk.Space, keep=()):
         self.space = space  # also keeps the cpSpace alive as long as this
+        self.keep = tuple(keep)     # and what must live as long as it (StaticSegments)
         self._body_buf = batch.Buffer()
         self._arb_buf = batch.Buffer()
         self._body_data = _batched_data(BODY_FIELDS, self._body_buf)

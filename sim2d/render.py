@@ -28,12 +28,12 @@ def _panel(plane, centre_x_m: float, title: str, gravity_tilt_rad: float = 0.0) 
         return x0_px + WIDTH_PX // 4 + x * SCALE_PX_PER_M, GROUND_Y_PX - y * SCALE_PX_PER_M
 
     draw.text((x0_px + 8, 8), title, fill=(0, 0, 0))
+    r = plane.ground.radius
+    for a, b in plane.ground.segments:   # the floor: its top surface
+        draw.line([px((a[0], a[1] + r)), px((b[0], b[1] + r))], fill=GROUND, width=3)
     for shape in plane.space.shapes:
-        if shape.body is plane.space.static_body or shape.body.body_type != shape.body.DYNAMIC:
-            if hasattr(shape, "a"):  # the ground: draw its top surface
-                r = shape.radius
-                draw.line([px((shape.a.x, shape.a.y + r)), px((shape.b.x, shape.b.y + r))], fill=GROUND, width=3)
-        elif hasattr(shape, "get_vertices") and shape.body not in plane.bodies.values():
+        if shape.body.body_type == shape.body.DYNAMIC and hasattr(shape, "get_vertices") \
+                and shape.body not in plane.bodies.values():
             pts = [px(shape.body.local_to_world(v)) for v in shape.get_vertices()]
             draw.polygon(pts, outline=GROUND)  # the seesaw board
     for body, a, b, width in plane.bones:

@@ -37,6 +37,22 @@ def _env_us_per_step(steps: int) -> float:
     return spent / steps * 1e6
 
 
+def _walk_learning_us_per_step(steps: int) -> float:
+    """The same fixed action through env.walk_learning, as training walks (act and learn do
+    nothing here): what the env costs a training phase."""
+    from bipedq.learners.common import make_env
+    env = make_env("flat")
+    action = {"action": 4, "bias_cdeg": np.zeros(7)}
+    spent, done, episode = 0.0, 0, 0
+    while done < steps:
+        env.reset(seed=episode)
+        t0 = time.perf_counter()
+        walked, _ = env.walk_learning(lambda *key: action, lambda *outcome: None, steps - done)
+        spent += time.perf_counter() - t0
+        done, episode = done + walked, episode + 1
+    return spent / steps * 1e6
+
+
 def run(args) -> int:
     from bipedq.learners.caq import CAQ
     from bipedq.learners.daq import DAQ
@@ -49,7 +65,10 @@ def run(args) -> int:
     for name, learner in (("daq", DAQ()), ("caq", CAQ()), ("ktl", KTL([experience] * 3))):
         learner_us[name] = _learner_us_per_step(learner, n)
     env_us = _env_us_per_step(300 if quick else 2000)
+    walk_us = _walk_learning_us_per_step(300 if quick else 2000)
     print(f"sim2d env.step (one gait phase): {env_us:8.1f} us")
+    print(f"... through walk_learning:       {walk_us:8.1f} us = {walk_us / env_us:.2f} of env.step "
+          "(how training walks: the phases in C)")
     for name, us in learner_us.items():
         print(f"{name} learner act+learn:         {us:8.1f} us = {100 * us / env_us:5.1f}% of a step")
     episodes = 20 if quick else 100
