@@ -98,12 +98,13 @@ class DampedRotarySpring(_SetsDirectly, pymunk.DampedRotarySpring):
     pass
 
 
-def _free_shape(shape) -> None:
-    """As pymunk frees its shapes: out of the space it is still in, then freed."""
-    space = lib.cpShapeGetSpace(shape)
-    if space != ffi.NULL:
-        lib.cpSpaceRemoveShape(space, shape)
-    lib.cpShapeFree(shape)
+def _free_shapes(shapes) -> None:
+    """As pymunk frees each of its shapes: out of the space it is still in, then freed."""
+    for shape in shapes:
+        space = lib.cpShapeGetSpace(shape)
+        if space != ffi.NULL:
+            lib.cpSpaceRemoveShape(space, shape)
+        lib.cpShapeFree(shape)
 
 
 class StaticSegments:
@@ -120,13 +121,15 @@ class StaticSegments:
         self.segments = [(tuple(a), tuple(b)) for a, b in segments]
         self.radius = radius
         body, cp_space = space.static_body._body, space._space
-        self._shapes = []
+        shapes = []
         for a, b in self.segments:
-            shape = ffi.gc(lib.cpSegmentShapeNew(body, a, b, radius), _free_shape)
+            shape = lib.cpSegmentShapeNew(body, a, b, radius)
             lib.cpShapeSetFriction(shape, friction)
             lib.cpShapeSetFilter(shape, shape_filter)
             lib.cpSpaceAddShape(cp_space, shape)
-            self._shapes.append(shape)
+            shapes.append(shape)
+        # freed together when this goes (one finalizer: ffi.gc costs about 1 us a call)
+        self._shapes = ffi.gc(ffi.new("cpShape *[]", shapes), _free_shapes)
 
 
 def arbiter_body_types(arbiter: pymunk.Arbiter) -> tuple[int, int]:

@@ -185,3 +185,49 @@ def test_with_a_compiler_the_c_hot_path_builds_with_the_firmwares_perception():
     # list would fall back to the Python path silently, three times slower
     from sim2d import _accel
     assert hotpath.AVAILABLE and all(p.is_file() for p in _accel._FIRMWARE_SOURCES + _accel._FIRMWARE_HEADERS)
+
+
+def test_the_floor_built_through_chipmunks_calls_is_the_floor_pymunks_segments_build():
+    # pymunk_batch.StaticSegments makes the floor's segments without pymunk Shapes: a box
+    # dropped and pushed along an uneven floor moves bit for bit as on pymunk's own segments,
+    # and the segments leave the space when their holder goes (the box then falls through).
+    import gc
+
+    import pymunk
+
+    from sim2d import pymunk_batch as PB
+    from sim2d import terrain as T
+    from sim2d.robot import Floor
+
+    floor = Floor(unevenness_m=0.0015, bumps_seed=7, friction=0.8)
+    points = [(T.GROUND_X_M[0], 0.0), *T._bump_points(floor), (T.BUMPS_END_M + 0.5, 0.0), (T.GROUND_X_M[1], 0.0)]
+    segments = [((x0, h0 - 0.01), (x1, h1 - 0.01)) for (x0, h0), (x1, h1) in zip(points, points[1:])]
+    ground = pymunk.ShapeFilter(categories=T.CAT_GROUND)
+
+    def slide(space, steps=400):
+        space.gravity = (0.0, -9.81)
+        box = pymunk.Body(0.1, pymunk.moment_for_box(0.1, (0.05, 0.02)))
+        box.position = (0.1, 0.02)
+        shape = pymunk.Poly.create_box(box, (0.05, 0.02))
+        shape.friction = 1.0
+        space.add(box, shape)
+        trace = []
+        for k in range(steps):
+            box.apply_force_at_local_point((1.5 if k < 300 else 0.0, 0.0))
+            space.step(0.01)
+            trace.append((box.position.x, box.position.y, box.angle))
+        return trace
+
+    theirs = pymunk.Space()
+    for a, b in segments:
+        seg = pymunk.Segment(theirs.static_body, a, b, 0.01)
+        seg.friction, seg.filter = floor.friction, ground
+        theirs.add(seg)
+    ours = pymunk.Space()
+    kept = PB.StaticSegments(ours, segments, 0.01, floor.friction, ground)
+    walked = slide(ours)
+    assert walked == slide(theirs) and walked[-1][0] > 0.5 and walked[-1][1] > -0.01
+    del kept
+    gc.collect()
+    assert slide(pymunk.Space(), 50)[-1][1] < -0.1           # an empty space: it falls
+    assert slide(ours, 50)[-1][1] < -0.1                      # the floor is gone from ours too
