@@ -225,20 +225,28 @@ def _start_gait():
                         extra_settle_cycles=7)
 
 
-@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
-@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", [
+# The C walks' cases: (terrain, family, policy, max_steps, gait)
+_C_WALK_CASES = [
     ("flat", "bioloid", _steady, 300, None),        # noisy sensors, the whole episode
     ("flat", "bioloid", _falling, 300, None),       # a fall mid-chunk: the generator rewound
     ("seesaw", "bioloid", lambda *k: {"action": 0, "bias_cdeg": [0.0] * 7}, 100, None),  # the far end
     ("uphill", "bioloid", _steady, 37, None),       # stopped within a chunk of noise
     ("downhill", None, _steady, 45, None),          # the nominal robot: no sensor noise
     ("flat", "bioloid", _steady, 60, _start_gait()),  # start cycles with their own phase cycles
-])
-def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, policy, max_steps, gait):
+]
+
+
+def _envs(terrain, family, gait, count):
     kwargs = {"robots": family} if family else {}
     if gait is not None:
         kwargs["gait"] = gait
-    envs = [BioloidEnv(terrain, **kwargs) for _ in range(2)]
+    return [BioloidEnv(terrain, **kwargs) for _ in range(count)]
+
+
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
+@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", _C_WALK_CASES)
+def test_walk_fixed_in_c_leaves_what_its_python_loop_leaves(terrain, family, policy, max_steps, gait):
+    envs = _envs(terrain, family, gait, 2)
     for seed in (11, 12):
         for env in envs:
             env.reset(seed=seed)
@@ -289,23 +297,13 @@ def _learning_step_by_step(env, agent, max_steps, obs):
 
 
 @pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
-@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", [
-    ("flat", "bioloid", _steady, 300, None),        # noisy sensors, the whole episode
-    ("flat", "bioloid", _falling, 300, None),       # a fall mid-chunk: the generator rewound
-    ("seesaw", "bioloid", lambda *k: {"action": 0, "bias_cdeg": [0.0] * 7}, 100, None),  # the far end
-    ("uphill", "bioloid", _steady, 37, None),       # stopped within a chunk of noise
-    ("downhill", None, _steady, 45, None),          # the nominal robot: no sensor noise
-    ("flat", "bioloid", _steady, 60, _start_gait()),  # start cycles with their own phase cycles
-])
+@pytest.mark.parametrize("terrain, family, policy, max_steps, gait", _C_WALK_CASES)
 def test_walk_learning_in_c_is_its_python_loop_and_the_step_by_step_walk(terrain, family, policy, max_steps,
                                                                          gait):
     # A learner's episode: asked at every phase, told each phase's reward and next (phase,
     # state, stage) before the next is asked. The C walk, its Python loop and step() give the
     # same calls, walk and return, and leave the env and model the same.
-    kwargs = {"robots": family} if family else {}
-    if gait is not None:
-        kwargs["gait"] = gait
-    envs = [BioloidEnv(terrain, **kwargs) for _ in range(3)]
+    envs = _envs(terrain, family, gait, 3)
     ended = set()
     for seed in (11, 12):
         agents = [_Learning(policy) for _ in envs]
