@@ -159,7 +159,7 @@ class BioloidEnv(gym.Env):
         self.observation_space, self.action_space = bioloid_spaces()
         self.model: BipedModel | None = None
         self._goal_cache: dict = {}
-        self._fixed_walk: tuple | None = None   # walk_fixed's C buffers and gait variants, made on first use
+        self._fixed_walk: tuple | None = None   # the C walks' buffers and gait variants, made on first use
 
     # ---- gym API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):

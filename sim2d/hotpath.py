@@ -129,8 +129,12 @@ class FixedWalk:
         self.variants = len(phase_cycles)
         self.slots_per_variant = 7 * P.STATE_STATE_COUNT * 3
         self.phase_cycles = np.ascontiguousarray(phase_cycles, dtype=np.int32)
-        self.keyframes = np.ascontiguousarray(keyframes, dtype=np.int32)       # variants x 7 x 18
-        self.action_delta_cdeg = np.ascontiguousarray(action_delta_cdeg, dtype=np.int32)  # 16 x 7
+        # the firmware's goal positions take a keyframe of uint16 counts: a gait beyond that,
+        # or with deltas near int32's range, has its goals made by the env's own path
+        frames, deltas = np.asarray(keyframes, np.int64), np.asarray(action_delta_cdeg, np.int64)
+        self.goals_in_c = bool(((frames >= 0) & (frames <= 0xFFFF)).all() and (np.abs(deltas) <= 10**6).all())
+        self.keyframes = np.ascontiguousarray(np.clip(frames, 0, 0xFFFF), dtype=np.int32)    # variants x 7 x 18
+        self.action_delta_cdeg = np.ascontiguousarray(np.clip(deltas, -10**6, 10**6), dtype=np.int32)  # 16 x 7
         self.slot_goals = np.zeros((self.variants * self.slots_per_variant, P.ROBOT_SERVO_COUNT), np.int32)
         self.slot_filled = np.zeros(self.variants * self.slots_per_variant, np.uint8)
         self.noise = np.zeros((self.CHUNK_PHASES * int(self.phase_cycles.max()), 8))
@@ -185,6 +189,8 @@ class FixedWalk:
         bias rounded, the firmware's goal positions), when it is {"action": an int 0..15,
         "bias_cdeg": 7 float64s} with a finite bias within 1e6 cdeg: True when filled. Any
         other action is left to the env's own path, which also names what is wrong with it."""
+        if not self.goals_in_c:
+            return False
         try:
             a, bias = action["action"], action["bias_cdeg"]
         except (KeyError, TypeError, IndexError):

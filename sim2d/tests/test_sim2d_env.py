@@ -322,6 +322,33 @@ def test_walk_learning_in_c_is_its_python_loop_and_the_step_by_step_walk(terrain
 
 
 @pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
+def test_a_gait_beyond_the_firmwares_counts_has_its_learning_walks_goals_made_by_the_env():
+    # The firmware's goal positions read a keyframe as uint16 counts: a gait with a count
+    # outside them (clamped by the servo limits either way) walks its goals through the
+    # env's own path, the same walk as the Python loop.
+    from sim2d.gait import GaitTable
+    base = GaitTable.profile()
+    frames = [list(f) for f in base.keyframes]
+    frames[2][10] = -40                       # hip_pitch_r of phase 3: below 0 counts
+
+    def lean_back(phase, state, stage):       # in phase 3, leg_r's bias moves that servo about +300
+        action = _steady(phase, state, stage)  # counts: -40 + 300 = 260, a keyframe read as 0 would give 300
+        if phase == 3:
+            action["bias_cdeg"][1] = -8800.0
+        return action
+    gait = base.replace(keyframes=tuple(tuple(f) for f in frames))
+    envs = [BioloidEnv("flat", robots="bioloid", gait=gait) for _ in range(2)]
+    agents = [_Learning(lean_back) for _ in envs]
+    for env in envs:
+        env.reset(seed=3)
+    walks = [envs[0].walk_learning(agents[0].act, agents[0].learn, 40),
+             envs[1]._walk_learning_python(agents[1].act, agents[1].learn, 40)]
+    assert walks[0] == walks[1] and walks[0][0] > 3 and agents[0].calls == agents[1].calls
+    assert envs[0]._fixed_walk[0].goals_in_c is False
+    assert _after_walk(envs[0]) == _after_walk(envs[1])
+
+
+@pytest.mark.skipif(not hotpath.AVAILABLE, reason="no C compiler: only the Python loop exists")
 def test_a_policy_that_raises_mid_walk_leaves_the_c_walk_where_the_python_loop_leaves_it():
     def policy(phase, state, stage):       # walks, until the walk meets phase 5 a third time
         seen.append(phase)
