@@ -206,6 +206,14 @@ static void perceive_registers(const sim2d_model *m, bq_perception_t *p, int32_t
     *stage = bq_seesaw_stage(s.pitch_cdeg[p->support_foot]);
 }
 
+/* A walk's slot of (variant, phase, state, stage): ((variant * 7 + phase - 1) * STATE_COUNT +
+ * state) * 3 + stage, so slot / SLOTS_PER_PHASE is the (variant, phase) keyframe's index. */
+#define SLOTS_PER_PHASE ((int32_t)BQ_STATE_STATE_COUNT * 3)
+static int32_t slot_of(int32_t variant, int32_t phase, int32_t state, int32_t stage)
+{
+    return (variant * 7 + phase - 1) * SLOTS_PER_PHASE + state * 3 + stage;
+}
+
 /* The gait variant of env step `step` (GaitTable.cycle): its start cycle, or the gait's own. */
 static int32_t variant_of(const sim2d_fixed_walk *w, int32_t step)
 {
@@ -232,7 +240,7 @@ int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
         const int32_t v = variant_of(w, w->env_steps);
         const int32_t *cycles_of = w->phase_cycles + 7 * v;
         const int32_t phase = w->phase, cycles = cycles_of[phase - 1];
-        const int32_t slot = ((v * 7 + phase - 1) * (int32_t)BQ_STATE_STATE_COUNT + w->state) * 3 + w->stage;
+        const int32_t slot = slot_of(v, phase, w->state, w->stage);
         if (!w->slot_filled[slot]) { w->miss_slot = slot; status = SIM2D_NEED_GOALS; break; }
         if (w->noisy && w->noise_next + cycles > w->noise_rows) {
             w->noise_want = noise_rows_ahead(w);
@@ -270,7 +278,7 @@ int32_t sim2d_walk_fixed(sim2d_model *m, sim2d_fixed_walk *w)
 
 /* BioloidEnv._goals, bit for bit: theta = the gait's action deltas + the bias rounded half
  * to even (Python's round; nearbyint in the default rounding mode), then the firmware's
- * bq_goal_positions on the slot's keyframe. */
+ * bq_goal_positions on the slot's (variant, phase) keyframe. */
 int32_t sim2d_fill_goals(sim2d_fixed_walk *w, int32_t slot, int32_t action, const double *bias_cdeg)
 {
     if (action < 0 || action >= (int32_t)BQ_TABLE_ACTIONS) return 0;
@@ -280,12 +288,8 @@ int32_t sim2d_fill_goals(sim2d_fixed_walk *w, int32_t slot, int32_t action, cons
         if (!(fabs(b) <= 1e6)) return 0;       /* nan, inf or too large for int32: Python's path */
         theta_cdeg[k] = w->action_delta_cdeg[action * (int32_t)BQ_TABLE_ELEMENTS + k] + (int32_t)nearbyint(b);
     }
-    const int32_t per_variant = 7 * (int32_t)BQ_STATE_STATE_COUNT * 3;
-    const int32_t v = slot / per_variant, phase = (slot % per_variant) / ((int32_t)BQ_STATE_STATE_COUNT * 3) + 1;
-    const int32_t *frame = w->keyframes + (v * 7 + phase - 1) * 18;
-    uint16_t pose[18], goals[18];
-    for (int j = 0; j < 18; j++) pose[j] = (uint16_t)frame[j];
-    bq_goal_positions(pose, theta_cdeg, goals);
+    uint16_t goals[18];
+    bq_goal_positions(w->keyframes + (slot / SLOTS_PER_PHASE) * 18, theta_cdeg, goals);
     for (int j = 0; j < 18; j++) w->slot_goals[18 * (int64_t)slot + j] = goals[j];
     w->slot_filled[slot] = 1;
     return 1;

@@ -70,7 +70,7 @@ typedef struct {
     int32_t variants;
     const int32_t *phase_cycles;     /* variants x 7 */
     int32_t *slot_goals;             /* slots x 18 */
-    const int32_t *keyframes;        /* variants x 7 x 18: each phase's keyframe (counts) */
+    const uint16_t *keyframes;       /* variants x 7 x 18: each phase's keyframe (counts) */
     const int32_t *action_delta_cdeg;    /* 16 x 7: the gait's paradigm actions (Eq. 3) */
     uint8_t *slot_filled;            /* slots */
     int32_t miss_slot;

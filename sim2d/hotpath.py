@@ -133,7 +133,7 @@ class FixedWalk:
         # or with deltas near int32's range, has its goals made by the env's own path
         frames, deltas = np.asarray(keyframes, np.int64), np.asarray(action_delta_cdeg, np.int64)
         self.goals_in_c = bool(((frames >= 0) & (frames <= 0xFFFF)).all() and (np.abs(deltas) <= 10**6).all())
-        self.keyframes = np.ascontiguousarray(np.clip(frames, 0, 0xFFFF), dtype=np.int32)    # variants x 7 x 18
+        self.keyframes = np.ascontiguousarray(np.clip(frames, 0, 0xFFFF), dtype=np.uint16)   # variants x 7 x 18
         self.action_delta_cdeg = np.ascontiguousarray(np.clip(deltas, -10**6, 10**6), dtype=np.int32)  # 16 x 7
         self.slot_goals = np.zeros((self.variants * self.slots_per_variant, P.ROBOT_SERVO_COUNT), np.int32)
         self.slot_filled = np.zeros(self.variants * self.slots_per_variant, np.uint8)
@@ -145,7 +145,7 @@ class FixedWalk:
         w.phase_cycles = self._ptr(self.phase_cycles, "int32_t *")
         w.slot_goals = self._ptr(self.slot_goals, "int32_t *")
         w.slot_filled = self._ptr(self.slot_filled, "uint8_t *")
-        w.keyframes = self._ptr(self.keyframes, "int32_t *")
+        w.keyframes = self._ptr(self.keyframes, "uint16_t *")
         w.action_delta_cdeg = self._ptr(self.action_delta_cdeg, "int32_t *")
         w.noise = self._ptr(self.noise, "double *")
         self.w = w

@@ -100,19 +100,25 @@ def _bumps(spacing_m: float, unevenness_m: float, seed: int) -> tuple[tuple[floa
     return tuple((BUMPS_START_M + k * spacing_m, float(h)) for k, h in enumerate(heights))
 
 
-def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> PB.StaticSegments:
-    """The floor: one segment whose top is y = 0, or in the sagittal plane of an uneven floor
-    (floor.unevenness_m > 0) a chain of segments through _bump_points. Its friction is the
-    floor's (multiplying the sole's, as pymunk combines them). Keep what it returns as long as
-    the space (pymunk_batch.StaticSegments)."""
+def ground_segments(floor=None, lateral: bool = False) -> tuple[list, float, float]:
+    """The floor as (segments ((x, y) ends), radius m, friction): one segment whose top is
+    y = 0, or in the sagittal plane of an uneven floor (floor.unevenness_m > 0) a chain of
+    segments through _bump_points. Its friction is the floor's (multiplying the sole's, as
+    pymunk combines them)."""
     friction = GROUND_FRICTION * (floor.friction if floor is not None else 1.0)
     r = 0.01
     if floor is None or floor.unevenness_m <= 0 or lateral:
         points = [(GROUND_X_M[0], 0.0), (GROUND_X_M[1], 0.0)]
     else:
         points = [(GROUND_X_M[0], 0.0), *_bump_points(floor), (BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
-    segments = [((x0, h0 - r), (x1, h1 - r)) for (x0, h0), (x1, h1) in zip(points, points[1:])]
-    return PB.StaticSegments(space, segments, r, friction, pymunk.ShapeFilter(categories=CAT_GROUND))
+    return [((x0, h0 - r), (x1, h1 - r)) for (x0, h0), (x1, h1) in zip(points, points[1:])], r, friction
+
+
+def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> PB.StaticSegments:
+    """ground_segments' floor in `space`. Keep what it returns as long as the space
+    (pymunk_batch.StaticSegments)."""
+    segments, radius, friction = ground_segments(floor, lateral)
+    return PB.StaticSegments(space, segments, radius, friction, pymunk.ShapeFilter(categories=CAT_GROUND))
 
 
 def add_seesaw(space: pymunk.Space) -> tuple[pymunk.Body, float, float]:

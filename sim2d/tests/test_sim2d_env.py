@@ -266,7 +266,6 @@ class _Learning:
     """A policy that changes at every phase, as a learner's does: a base policy's action with
     a bias that turns on the phases asked and the last reward; every call to it recorded."""
 
-
     def __init__(self, base):
         self.base, self.calls, self.last_reward = base, [], 0.0
 

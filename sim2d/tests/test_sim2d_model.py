@@ -199,9 +199,7 @@ def test_the_floor_built_through_chipmunks_calls_is_the_floor_pymunks_segments_b
     from sim2d import terrain as T
     from sim2d.robot import Floor
 
-    floor = Floor(unevenness_m=0.0015, bumps_seed=7, friction=0.8)
-    points = [(T.GROUND_X_M[0], 0.0), *T._bump_points(floor), (T.BUMPS_END_M + 0.5, 0.0), (T.GROUND_X_M[1], 0.0)]
-    segments = [((x0, h0 - 0.01), (x1, h1 - 0.01)) for (x0, h0), (x1, h1) in zip(points, points[1:])]
+    segments, radius, friction = T.ground_segments(Floor(unevenness_m=0.0015, bumps_seed=7, friction=0.8))
     ground = pymunk.ShapeFilter(categories=T.CAT_GROUND)
 
     def slide(space, steps=400):
@@ -220,11 +218,11 @@ def test_the_floor_built_through_chipmunks_calls_is_the_floor_pymunks_segments_b
 
     theirs = pymunk.Space()
     for a, b in segments:
-        seg = pymunk.Segment(theirs.static_body, a, b, 0.01)
-        seg.friction, seg.filter = floor.friction, ground
+        seg = pymunk.Segment(theirs.static_body, a, b, radius)
+        seg.friction, seg.filter = friction, ground
         theirs.add(seg)
     ours = pymunk.Space()
-    kept = PB.StaticSegments(ours, segments, 0.01, floor.friction, ground)
+    kept = PB.StaticSegments(ours, segments, radius, friction, ground)
     walked = slide(ours)
     assert walked == slide(theirs) and walked[-1][0] > 0.5 and walked[-1][1] > -0.01
     del kept

@@ -263,9 +263,9 @@ def _greedy_walk(env, learner: Learner, episode: int, seed: int, max_steps: int,
     """_episode's greedy walk through the env's walk_fixed: the greedy policy of DAQ, CAQ and
     KTL reads only the phase, the state and the stage, draws nothing and does not change within
     an episode, so it is asked once per (phase, state, stage) the walk meets."""
-    _, info = reset(env, env_seed(seed, episode), robot)
-    if info.get("fallen", False):        # a robot that fell while settling walks nothing
-        return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
+    fell = _reset_to_walk(env, episode, seed, robot)
+    if fell is not None:
+        return fell
 
     def policy(phase, state, stage):
         return learner.act({"phase": phase, "state": state, "stage": stage}, episode, rng, True).env_action
@@ -277,9 +277,9 @@ def _learning_walk(env, learner: Learner, episode: int, seed: int, max_steps: in
                    learn: bool) -> EpisodeResult:
     """_episode's loop through the env's walk_learning: DAQ, CAQ and KTL read only an
     observation's phase, state and stage, so each phase's observation is just those."""
-    _, info = reset(env, env_seed(seed, episode))
-    if info.get("fallen", False):        # a robot that fell while settling walks nothing
-        return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
+    fell = _reset_to_walk(env, episode, seed)
+    if fell is not None:
+        return fell
     walking = [None, None]               # the phase being walked: its observation and decision
     randoms = 0
 
@@ -297,15 +297,29 @@ def _learning_walk(env, learner: Learner, episode: int, seed: int, max_steps: in
                           terminal)
 
     steps, total = env.walk_learning(act, learned, max_steps)
-    distance = float(env.model.distance_m) if steps else 0.0
-    return EpisodeResult(episode, steps, distance, env.fallen, total, randoms, env.crossed, env.robot_id, 0)
+    return EpisodeResult(episode, steps, _distance_walked(env, steps), env.fallen, total, randoms, env.crossed,
+                         env.robot_id, 0)
+
+
+def _reset_to_walk(env, episode: int, seed: int, robot=None) -> EpisodeResult | None:
+    """reset() for a walk through walk_fixed or walk_learning: None, or the episode's result
+    when the robot fell while settling (it walks nothing), as _episode gives it."""
+    _, info = reset(env, env_seed(seed, episode), robot)
+    if info.get("fallen", False):
+        return EpisodeResult(episode, 0, 0.0, True, 0.0, 0, False, env.robot_id, 0)
+    return None
+
+
+def _distance_walked(env, steps: int) -> float:
+    """The distance a step-by-step walk reports after `steps` phases: 0 when none was walked."""
+    return float(env.model.distance_m) if steps else 0.0
 
 
 def walk_fixed(env, policy, max_steps: int, keys: list | None = None) -> tuple[int, float, float]:
     """env.walk_fixed (sim2d's and sim3d's env) and the distance a step-by-step walk reports:
-    (phases, Eq. 9 return, distance in m; 0 when no phase was walked)."""
+    (phases, Eq. 9 return, distance in m)."""
     steps, total = env.walk_fixed(policy, max_steps, keys)
-    return steps, total, float(env.model.distance_m) if steps else 0.0
+    return steps, total, _distance_walked(env, steps)
 
 
 def _episode(env, learner: Learner, episode: int, seed: int, max_steps: int, rng: EpisodeDraws,
