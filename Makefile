@@ -9,7 +9,7 @@ export PLATFORMIO_SETTING_ENABLE_TELEMETRY := No
 export PLATFORMIO_CORE_DIR := $(CURDIR)/firmware/.pio-core
 FUZZ_SECONDS ?= 300
 
-.PHONY: setup gen gen-check test test-c test-fuzz-smoke test-pio test-py demo bench fuzz clean
+.PHONY: setup gen gen-check firmware test test-c test-fuzz-smoke test-pio test-py demo bench fuzz clean
 
 setup:
 	@bash scripts/setup.sh
@@ -19,6 +19,10 @@ gen: setup
 
 gen-check:
 	$(PY) protocol/generate.py --check
+
+# The three firmware images (native, qemu_stm32vl, cm530) that bipedq hil, flash and demo use.
+firmware: setup
+	$(MAKE) -C firmware -f pio.mk build
 
 # Everything CI runs: generated files fresh, C unit tests under sanitizers, the fuzz smoke,
 # PlatformIO builds of the three boards (with sizes), then every Python test (protocol, host,

@@ -36,7 +36,7 @@ def seesaw_ktl_table(tmp_path_factory):
     SW_short, SE_long): none crosses the seesaw alone, the switch seed 1 learns does (82 phases,
     0.70 m; as test_learners_sim's KTL test)."""
     from bipedq.learners.ktl import Experience
-    from bipedq.learners.trainer import export_table
+    from bipedq.training import export_table
     root = tmp_path_factory.mktemp("seesaw-ktl")
     cmd = [sys.executable, "-m", "bipedq.cli", "train", "--algo", "ktl", "--terrain", "seesaw",
            "--episodes", "100", "--seed", "1", "--out", str(root / "ktl"), "--quiet"]

@@ -63,7 +63,7 @@ def _table(generation: int, tmp: Path) -> bytes:
         from bipedq.benchmarks.firmware_size import example_table
         return example_table(generation=1)
     from bipedq.learners.ktl import Experience
-    from bipedq.learners.trainer import export_table
+    from bipedq.training import export_table
     (tmp / "se").mkdir(exist_ok=True)
     export_table(tmp / "se" / "table.bin", Experience.constant(WALK_ACTION), generation=generation)
     return (tmp / "se" / "table.bin").read_bytes()

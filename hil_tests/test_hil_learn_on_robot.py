@@ -23,7 +23,7 @@ from hil_support import require_firmware
 
 from bipedq.faultproxy import FaultSpec
 from bipedq.hil import HilRig, wait_active
-from bipedq.learners import trainer
+from bipedq import training
 from bipedq.link.client import RobotLink
 from bipedq.robot_env import RobotEnv
 from bipedq.robot_train import rig_reset
@@ -37,18 +37,18 @@ MAX_STEPS = 60
 
 def sim_table(tmp_path: Path) -> Path:
     """A short DAQ run in sim2d: the --init of the on-robot runs."""
-    cfg = trainer.RunConfig(algo="daq", terrain="flat", episodes=30, seed=3, max_steps=MAX_STEPS,
+    cfg = training.RunConfig(algo="daq", terrain="flat", episodes=30, seed=3, max_steps=MAX_STEPS,
                             hyper={"decay_T": 10.0})
-    trainer.train(cfg, tmp_path / "sim", progress=False, generation=1)
+    training.train(cfg, tmp_path / "sim", progress=False, generation=1)
     return tmp_path / "sim"
 
 
-def fine_tune_config(init: Path, algo: str) -> trainer.RunConfig:
-    return trainer.RunConfig(algo=algo, terrain="flat", episodes=4, seed=5, max_steps=MAX_STEPS,
+def fine_tune_config(init: Path, algo: str) -> training.RunConfig:
+    return training.RunConfig(algo=algo, terrain="flat", episodes=4, seed=5, max_steps=MAX_STEPS,
                              init=str(init), episode_offset=5, hyper={"decay_T": 10.0})
 
 
-def hil_train(kind: str, cfg: trainer.RunConfig, out: Path, init: Path, period_ms: int | None = 2,
+def hil_train(kind: str, cfg: training.RunConfig, out: Path, init: Path, period_ms: int | None = 2,
               faults: FaultSpec | None = None, wrap_env=None) -> RobotEnv:
     """cfg trained on `kind` firmware against the virtual robot (as bipedq.robot_train does: a
     checkpoint every episode, no greedy evaluations), the --init table uploaded first (the
@@ -68,7 +68,7 @@ def hil_train(kind: str, cfg: trainer.RunConfig, out: Path, init: Path, period_m
 
         cfg.checkpoint_every = 1
         try:
-            trainer.train(cfg, out, progress=False, env_factory=factory, generation=2, greedy_evals=False)
+            training.train(cfg, out, progress=False, env_factory=factory, generation=2, greedy_evals=False)
         finally:
             rig.set_faults()
             for env in envs:
@@ -77,7 +77,7 @@ def hil_train(kind: str, cfg: trainer.RunConfig, out: Path, init: Path, period_m
 
 
 def logs_equal(a: Path, b: Path, keys=("steps", "distance_m", "fallen", "return", "random_steps")):
-    la, lb = trainer.read_log(a / "log.csv"), trainer.read_log(b / "log.csv")
+    la, lb = training.read_log(a / "log.csv"), training.read_log(b / "log.csv")
     return {k: (la[k].tolist(), lb[k].tolist()) for k in keys if la[k].tolist() != lb[k].tolist()}
 
 
@@ -91,16 +91,16 @@ def test_training_on_the_firmware_is_training_in_the_simulator(tmp_path, algo):
     t0 = time.monotonic()
     env = hil_train("native", cfg, tmp_path / "hil", init)
     hil_s = time.monotonic() - t0
-    trainer.train(fine_tune_config(init, algo), tmp_path / "py", progress=False, generation=2, greedy_evals=False)
-    log = trainer.read_log(tmp_path / "hil" / "log.csv")
+    training.train(fine_tune_config(init, algo), tmp_path / "py", progress=False, generation=2, greedy_evals=False)
+    log = training.read_log(tmp_path / "hil" / "log.csv")
     print(f"\nnative, {algo} from a sim table: {len(log['steps'])} episodes, steps {log['steps'].tolist()}, "
           f"{env.reports_seen} reports, {hil_s:.1f} s")
     assert log["fallback_steps"].sum() == 0, "an answer missed its phase on a lossless link"
     assert env.reports_seen == log["steps"].sum() + len(log["steps"]), \
         "every phase's report (and each episode's last) reaches the learner once"
     assert not logs_equal(tmp_path / "hil", tmp_path / "py"), logs_equal(tmp_path / "hil", tmp_path / "py")
-    _, hil_arrays = trainer.read_checkpoint(tmp_path / "hil" / "checkpoint.npz")
-    _, py_arrays = trainer.read_checkpoint(tmp_path / "py" / "checkpoint.npz")
+    _, hil_arrays = training.read_checkpoint(tmp_path / "hil" / "checkpoint.npz")
+    _, py_arrays = training.read_checkpoint(tmp_path / "py" / "checkpoint.npz")
     for k in py_arrays:
         assert np.array_equal(hil_arrays[k], py_arrays[k]), f"learned {k} differs from sim2d's"
     assert (tmp_path / "hil" / "table.bin").is_file()
@@ -213,7 +213,7 @@ def test_a_killed_host_leaves_the_robot_standing_and_resume_continues(tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
         finished = len(prompts) - 1             # a prompt comes after the last episode's checkpoint
-        meta, _ = trainer.read_checkpoint(out / "checkpoint.npz")
+        meta, _ = training.read_checkpoint(out / "checkpoint.npz")
         assert meta["episodes_done"] >= finished, "the checkpoint is older than the last finished episode"
 
         # The walk goes on for at most the rest of its phase and one fallback phase (+ the wait),
@@ -239,8 +239,8 @@ def test_a_killed_host_leaves_the_robot_standing_and_resume_continues(tmp_path):
         proc.wait(90)
         done.wait(5)
         assert proc.returncode == 0, stdout + "".join(proc.stderr_lines[-5:])
-    log = trainer.read_log(out / "log.csv")
-    meta2, _ = trainer.read_checkpoint(out / "checkpoint.npz")
+    log = training.read_log(out / "log.csv")
+    meta2, _ = training.read_checkpoint(out / "checkpoint.npz")
     assert meta2["episodes_done"] == meta["episodes_done"] + 2 == len(log["steps"])
     assert read_table_file(out / "table.bin").generation > 0
 
@@ -255,8 +255,8 @@ def test_qemu_trains_on_the_robot_as_in_the_simulator(tmp_path):
     hil_train("qemu", cfg, tmp_path / "hil", init, period_ms=None)
     py = fine_tune_config(init, "caq")
     py.episodes, py.max_steps = 2, 25
-    trainer.train(py, tmp_path / "py", progress=False, generation=2, greedy_evals=False)
-    log = trainer.read_log(tmp_path / "hil" / "log.csv")
+    training.train(py, tmp_path / "py", progress=False, generation=2, greedy_evals=False)
+    log = training.read_log(tmp_path / "hil" / "log.csv")
     print(f"\nqemu: steps {log['steps'].tolist()}, fallbacks {log['fallback_steps'].tolist()}")
     assert log["fallback_steps"].sum() == 0
     assert not logs_equal(tmp_path / "hil", tmp_path / "py"), logs_equal(tmp_path / "hil", tmp_path / "py")

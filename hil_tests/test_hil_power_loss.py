@@ -83,7 +83,7 @@ def upload_in_background(rig: HilRig, data: bytes, cut: CutPoint) -> threading.T
     def run():
         try:
             with rig.link() as link:
-                transfer.upload_table(link, data, progress=cut.progress, on_stage=cut.on_stage)
+                transfer.TableTransfer(link.session).upload(data, progress=cut.progress, on_stage=cut.on_stage)
             if cut.stage == "committed":
                 cut.reached()  # the commit's ack has been read: the power goes out now
         except PowerCut:

@@ -599,13 +599,15 @@ def main(argv=None) -> int:
 
 
 def derived_outputs(check: bool) -> int:
-    """The shared vectors and the protocol page's message reference follow the schema and the
-    profile too: regenerate (or check) them with the same command, in fresh processes so they
-    import the files just written."""
+    """The shared vectors, the protocol page's message reference and sim3d's committed MJCF
+    (sim3d/models/bioloid/, from the profile's [body]) follow the schema and the profile too:
+    regenerate (or check) them with the same command, in fresh processes so they import the
+    files just written."""
     import subprocess
 
-    for script in ("make_vectors.py", "make_protocol_doc.py"):
-        cmd = [sys.executable, str(ROOT / "protocol" / script)] + (["--check"] if check else [])
+    for args in ([str(ROOT / "protocol" / "make_vectors.py")], [str(ROOT / "protocol" / "make_protocol_doc.py")],
+                 ["-m", "sim3d.make_models"]):
+        cmd = [sys.executable, *args] + (["--check"] if check else [])
         if subprocess.run(cmd, cwd=ROOT).returncode != 0:
             return 1
     return 0

@@ -20,16 +20,17 @@ import numpy as np
 
 from bipedq import robustness as R
 from bipedq.evaluate import constant_policy, walk
-from bipedq.learners import common, trainer
+from bipedq.learners import common
+from bipedq import training
 from bipedq.learners.caq import CAQConfig
 from bipedq_core import profile as P
 
 
 def run_learner(run: Path):
     """The run's policy, as --init loads it: a CAQ learner."""
-    meta, _ = trainer.read_checkpoint(run / "checkpoint.npz")
-    learner = trainer.make_learner(trainer.RunConfig(**meta["config"]))
-    trainer.init_learner(learner, run)
+    meta, _ = training.read_checkpoint(run / "checkpoint.npz")
+    learner = training.make_learner(training.RunConfig(**meta["config"]))
+    training.init_learner(learner, run)
     if not hasattr(learner, "bias_mean_cdeg"):
         raise SystemExit(f"{run}: not a CAQ run; a trim is a bias mean")
     return learner

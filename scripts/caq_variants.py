@@ -22,7 +22,8 @@ import numpy as np
 
 from bipedq_core import profile as P
 from bipedq_core import task
-from bipedq.learners import caq, common, trainer
+from bipedq.learners import caq, common
+from bipedq import training
 from bipedq.learners.common import ELEMENTS, Decision, choose
 
 DIRECTIONS = np.array(P.ACTIONS_DELTA_CDEG, dtype=float)
@@ -84,11 +85,11 @@ VARIANTS = {"printed": caq.CAQ, "along-action": AlongActionCAQ, "quieter": Quiet
 
 def train_variant(variant: str, seed: int, episodes: int, out: Path) -> tuple[float, float]:
     """(first tenth, last tenth) mean steps of a flat CAQ run with the variant's learner."""
-    cfg = trainer.RunConfig(algo="caq", terrain="flat", episodes=episodes, seed=seed,
+    cfg = training.RunConfig(algo="caq", terrain="flat", episodes=episodes, seed=seed,
                             hyper={"decay_T": task.decay_T_for(episodes)})
-    trainer.train(cfg, out, progress=False,
-                  learner_factory=lambda c: VARIANTS[variant](trainer.HYPER_CLASSES["caq"](**c.hyper)))
-    steps = trainer.read_log(out / "log.csv")["steps"]
+    training.train(cfg, out, progress=False,
+                  learner_factory=lambda c: VARIANTS[variant](training.HYPER_CLASSES["caq"](**c.hyper)))
+    steps = training.read_log(out / "log.csv")["steps"]
     tenth = max(1, episodes // 10)
     return float(steps[:tenth].mean()), float(steps[-tenth:].mean())
 

@@ -35,14 +35,14 @@ DEFAULT_WAIT_MS = 250
 def prepare_init(run_dir: Path, out: Path) -> Path:
     """The sim run as an --init directory: its checkpoint, and its table re-exported with this
     checkout's schema (an older table.bin would be refused by the firmware)."""
-    from bipedq.learners import trainer
-    meta, _ = trainer.read_checkpoint(run_dir / "checkpoint.npz")
-    cfg = trainer.RunConfig(**meta["config"])
-    learner = trainer.make_learner(cfg)
-    trainer.init_learner(learner, run_dir)
+    from bipedq import training
+    meta, _ = training.read_checkpoint(run_dir / "checkpoint.npz")
+    cfg = training.RunConfig(**meta["config"])
+    learner = training.make_learner(cfg)
+    training.init_learner(learner, run_dir)
     out.mkdir(parents=True, exist_ok=True)
     shutil.copy(run_dir / "checkpoint.npz", out / "checkpoint.npz")
-    trainer.export_table(out / "table.bin", learner, generation=1)
+    training.export_table(out / "table.bin", learner, generation=1)
     return out
 
 
@@ -82,11 +82,11 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
               hyper_overrides: dict | None = None, wait_ms: int = DEFAULT_WAIT_MS) -> dict:
     from bipedq.evaluate import evaluate_table
     from bipedq.hil import HilRig, wait_active
-    from bipedq.learners import trainer
+    from bipedq import training
     from bipedq.robot_train import init_settings, rig_reset, train_on_robot
     from bipedq.tablefile import read_table_file
     hyper, init_episodes = init_settings(init, algo)
-    cfg = trainer.RunConfig(algo=algo, terrain="flat", episodes=episodes, seed=0, max_steps=MAX_STEPS,
+    cfg = training.RunConfig(algo=algo, terrain="flat", episodes=episodes, seed=0, max_steps=MAX_STEPS,
                             hyper={**hyper, **(hyper_overrides or {})}, init=str(init),
                             episode_offset=init_episodes)
     before = evaluate_table(read_table_file(init / "table.bin"), "flat", seed=0, max_steps=MAX_STEPS,
@@ -100,7 +100,7 @@ def fine_tune(firmware: str, algo: str, init: Path, robot, sim: str, episodes: i
         train_on_robot(cfg, out, timed, rig_reset(rig, link), distance_m=rig.robot.distance_after,
                        progress=False, wait_ms=wait_ms, robot_id=f"hil:{firmware}", generation=2)
     wall_s = time.monotonic() - t0
-    log = trainer.read_log(out / "log.csv")
+    log = training.read_log(out / "log.csv")
     after = evaluate_table(read_table_file(out / "table.bin"), "flat", seed=0, max_steps=MAX_STEPS,
                            robot=robot, sim=sim)
     steps = [int(s) for s in log["steps"]]

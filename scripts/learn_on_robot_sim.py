@@ -32,7 +32,8 @@ def main() -> int:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     from bipedq.evaluate import evaluate_table
-    from bipedq.learners import common, trainer
+    from bipedq.learners import common
+    from bipedq import training
     from bipedq.robot_train import init_settings
     from bipedq.tablefile import read_table_file
     robots = [None] if args.sim3d else common.load_robot_family("bioloid").held_out(args.robots, 0)
@@ -43,13 +44,13 @@ def main() -> int:
         init = lor.prepare_init(Path(args.init_runs.format(algo=algo)), args.out / f"init_{algo}")
         hyper, episodes = init_settings(init, algo)
         for i, robot in enumerate(robots):
-            cfg = trainer.RunConfig(algo=algo, terrain="flat", episodes=args.episodes, seed=0,
+            cfg = training.RunConfig(algo=algo, terrain="flat", episodes=args.episodes, seed=0,
                                     max_steps=lor.MAX_STEPS, hyper={**hyper, **overrides},
                                     init=str(init), episode_offset=episodes)
             out = args.out / f"{algo}_{i}"
-            trainer.train(cfg, out, progress=False, generation=2, greedy_evals=False,
+            training.train(cfg, out, progress=False, generation=2, greedy_evals=False,
                           env_factory=lambda terrain, lam, r=robot: _one_robot_env(terrain, lam, r, sim))
-            log = trainer.read_log(out / "log.csv")
+            log = training.read_log(out / "log.csv")
             steps = [int(s) for s in log["steps"]]
             before = evaluate_table(read_table_file(init / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot, sim=sim)
             after = evaluate_table(read_table_file(out / "table.bin"), "flat", 0, lor.MAX_STEPS, robot=robot, sim=sim)

@@ -15,7 +15,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from bipedq.learners.trainer import RunConfig, read_log, train
+from bipedq.training import RunConfig, read_log, train
 from bipedq_core.task import decay_T_for
 from sim2d import learnability as LB
 

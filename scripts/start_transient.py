@@ -236,13 +236,13 @@ def train_daq(episodes: int, debounce: int, out: str, count: int, seed: int, fam
     alpha 0.1, decay_T scaled 300 per 2500 episodes) on DebouncedEnv, judged on the held-out
     robots on the same env beside SE_short held constant."""
     from bipedq.evaluate import load_table, table_policy
-    from bipedq.learners import trainer
-    cfg = trainer.RunConfig(algo="daq", terrain="flat", episodes=episodes, seed=0,
+    from bipedq import training
+    cfg = training.RunConfig(algo="daq", terrain="flat", episodes=episodes, seed=0,
                             robots=family, hyper={"alpha": 0.1, "prior_action": 14,
                                                   "decay_T": 300.0 * episodes / 2500})
     factory = lambda terrain, lam: DebouncedEnv(terrain, reward_lambda=lam, robots=family,  # noqa: E731
                                                 debounce=debounce)
-    trainer.train(cfg, out, progress=False, env_factory=factory)
+    training.train(cfg, out, progress=False, env_factory=factory)
     table = load_table(out)
     env = DebouncedEnv("flat", debounce=debounce)
     robots = load_family(family).held_out(count, seed)

@@ -46,7 +46,7 @@ import numpy as np
 
 from bipedq.learners import common
 from bipedq.learners.daq import DAQ, with_prior_margin
-from bipedq.learners.trainer import HYPER_CLASSES, RunConfig, load_config_file
+from bipedq.training import HYPER_CLASSES, RunConfig, load_config_file
 
 CONFIG = "configs/flat_daq_family.toml"
 GAMMA_MC, LAMBDA_MC = 0.9, 0.1

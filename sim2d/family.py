@@ -18,6 +18,7 @@ same rng state always draws the same robot, so a seed names a set of robots. Hel
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,7 +93,7 @@ class RobotFamily:
 
     def confirmation(self, count: int, seed: int = 0) -> list[RobotParams]:
         """`count` robots on which training walks its finalist policies again, fresh to them,
-        to choose table.bin (trainer.confirm_finalists): neither selection nor held-out robots."""
+        to choose table.bin (training.confirm_finalists): neither selection nor held-out robots."""
         return [self.robot(CONFIRMATION_TAG, seed, k) for k in range(count)]
 
     def extremes(self) -> list[tuple[Range, str, RobotParams]]:
@@ -107,11 +108,14 @@ class RobotFamily:
 
 
 def family_path(name_or_path: str | Path) -> Path:
-    """A file path, or a name in configs/robots/ ('bioloid' -> configs/robots/bioloid.toml)."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    return FAMILY_DIR / f"{name_or_path}.toml"
+    """A name in configs/robots/ ('bioloid' -> configs/robots/bioloid.toml), or a path to a file
+    of one's own, relative to the current folder. A bare name (no '/', no .toml) is always the
+    package's family, even if a file of that name is in the current folder (bipedq.datafiles:
+    the same rule for configs and sweep files)."""
+    s = os.fspath(name_or_path)
+    if "/" in s or os.sep in s or s.endswith(".toml"):
+        return Path(name_or_path)
+    return FAMILY_DIR / f"{s}.toml"
 
 
 def load_family(family) -> RobotFamily:
@@ -125,8 +129,11 @@ def load_family(family) -> RobotFamily:
             data = tomllib.load(f)
     except FileNotFoundError:
         known = ", ".join(sorted(p.stem for p in FAMILY_DIR.glob("*.toml"))) or "none"
-        raise FamilyError(f"robot family {family!s}: no such file {path} (families in "
-                          f"{FAMILY_DIR}: {known})") from None
+        if path.parent == FAMILY_DIR:
+            raise FamilyError(f"robot family {family!s}: no such file {path}: the families by "
+                              f"name are {known} (or give the path of a family file)") from None
+        raise FamilyError(f"robot family {family!s}: no such file {path} (a path is read from "
+                          f"the current folder; the families by name: {known})") from None
     except tomllib.TOMLDecodeError as e:
         raise FamilyError(f"{path}: not valid TOML ({e})") from None
     return parse_family(data, str(path))

@@ -308,21 +308,21 @@ def _floor(robot: Robot3D, scene: Scene) -> tuple[str, str]:
     return asset, geoms
 
 
-def mjcf(robot: Robot3D, scene: Scene) -> str:
-    """The MJCF text. The torso is placed at the origin; sim3d.model puts it on the ground."""
+MODEL_NAME = "bioloid3d"
+
+
+def _robot_parts(robot: Robot3D) -> tuple[str, str, str]:
+    """The robot's MJCF in three pieces: (settings: compiler, option, default; the torso body and
+    everything below it; actuators and sensors). mjcf() puts the floor between the first two;
+    robot_mjcf() and scene_mjcf() write the same pieces as two files."""
     b = robot.body
     joints = _Joints(robot)
-    asset, floor = _floor(robot, scene)
     com = (robot.torso_com_offset_m[0], robot.torso_com_offset_m[1], b.torso_com_above_hip_m)
     actuators = "".join(f'<motor name="{j.name}" joint="{j.name}" gear="1"/>' for j in SERVOS_IN_TREE_ORDER)
-    return f"""<mujoco model="bioloid3d">
-<compiler angle="radian" autolimits="true"/>
+    settings = f"""<compiler angle="radian" autolimits="true"/>
 <option timestep="{TIMESTEP_S}" integrator="Euler" cone="elliptic" gravity="{_f(*robot.gravity_m_s2)}"/>
-<default><geom contype="0" conaffinity="0"/></default>
-<asset>{asset}</asset>
-<worldbody>
-{floor}
-<body name="torso">
+<default><geom contype="0" conaffinity="0"/></default>"""
+    torso = f"""<body name="torso">
  <freejoint name="root"/>
  {_inertial(b.torso_mass_kg, b.torso_box, com)}
  <geom name="torso" type="box" size="{_f(b.torso_box.x_m / 2, b.torso_box.y_m / 2, b.torso_box.z_m / 2)}"
@@ -330,11 +330,54 @@ def mjcf(robot: Robot3D, scene: Scene) -> str:
        rgba="0.2 0.4 0.8 1"/>
  {"".join(_leg(s, b, joints) for s in SIDES)}
  {"".join(_arm(s, b, joints) for s in SIDES)}
-</body>
-</worldbody>
-<actuator>{actuators}</actuator>
+</body>"""
+    io = f"""<actuator>{actuators}</actuator>
 <sensor>{"".join(f'<touch name="pad_{s}_{n}" site="pad_{s}_{n}"/>' for s in SIDES for n in PAD_NAMES)}
-{"".join(f'<frame{a}axis name="foot_{s}_{a}" objtype="body" objname="foot_{s}"/>' for s in SIDES for a in "xy")}</sensor>
+{"".join(f'<frame{a}axis name="foot_{s}_{a}" objtype="body" objname="foot_{s}"/>' for s in SIDES for a in "xy")}</sensor>"""
+    return settings, torso, io
+
+
+def mjcf(robot: Robot3D, scene: Scene) -> str:
+    """The MJCF text. The torso is placed at the origin; sim3d.model puts it on the ground."""
+    settings, torso, io = _robot_parts(robot)
+    asset, floor = _floor(robot, scene)
+    return f"""<mujoco model="{MODEL_NAME}">
+{settings}
+<asset>{asset}</asset>
+<worldbody>
+{floor}
+{torso}
+</worldbody>
+{io}
+</mujoco>
+"""
+
+
+def robot_mjcf(robot: Robot3D, banner: str = "") -> str:
+    """The robot alone as an MJCF file (no floor: it falls in a viewer), for scene_mjcf() to
+    include: mjcf()'s robot pieces, word for word. banner: an XML comment line, or nothing."""
+    settings, torso, io = _robot_parts(robot)
+    return f"""<mujoco model="{MODEL_NAME}">
+{banner}{settings}
+<worldbody>
+{torso}
+</worldbody>
+{io}
+</mujoco>
+"""
+
+
+def scene_mjcf(robot: Robot3D, scene: Scene, robot_file: str, banner: str = "") -> str:
+    """The robot on a terrain as an MJCF file that includes robot_file (robot_mjcf()'s, a path
+    relative to this file). It compiles to mjcf(robot, scene)'s model: the floor comes before the
+    include, so the world's geoms and bodies keep mjcf()'s order (MuJoCo merges the two
+    worldbody sections in document order)."""
+    asset, floor = _floor(robot, scene)
+    return f"""<mujoco model="{MODEL_NAME}">
+{banner}{f"<asset>{asset}</asset>{chr(10)}" if asset else ""}<worldbody>
+{floor}
+</worldbody>
+<include file="{robot_file}"/>
 </mujoco>
 """
 

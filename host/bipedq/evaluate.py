@@ -27,15 +27,25 @@ class EvalResult:
     crossed: bool = False     # the seesaw's far end reached: the episode ended there
 
 
-def load_table(path: str | Path):
-    """DIR or DIR/table.bin -> QuantisedTable, with a clear error if it is missing or bad."""
-    from bipedq import tablefile
+def table_path(path: str | Path) -> Path:
+    """DIR (a run folder) or DIR/table.bin -> the table file's path, with a clear error if there
+    is none (a run not finished yet says how to continue it)."""
     path = Path(path)
     if path.is_dir():
+        if not (path / "table.bin").exists() and (path / "checkpoint.npz").is_file():
+            raise UserError(f"{path} holds a run not finished yet (checkpoint.npz, no table.bin: "
+                            f"interrupted, or still training): continue it with `bipedq train "
+                            f"--resume --out {path}`")
         path = path / "table.bin"
     if not path.is_file():
         raise UserError(f"{path}: no such table (train first: bipedq train ... --out DIR)")
-    return tablefile.read_table_file(path)
+    return path
+
+
+def load_table(path: str | Path):
+    """DIR or DIR/table.bin -> QuantisedTable, with a clear error if it is missing or bad."""
+    from bipedq import tablefile
+    return tablefile.read_table_file(table_path(path))
 
 
 class FixedPolicy:

@@ -262,22 +262,34 @@ def elf_to_binary(path: Path) -> bytes:
         return out.read_bytes()
 
 
-def flash_file(url: str, path: Path, **kwargs) -> FlashResult:
-    """Open the port (any pyserial URL) and flash the binary at path."""
-    import serial
-
+def load_image(path: Path) -> bytes:
+    """The raw image of the file at path (an ELF converted), checked as check_image does."""
     path = Path(path)
+    if path.is_dir():
+        raise BadImage(f"{path} is a folder: give the firmware's .bin (firmware/.pio/build/cm530/firmware.bin)")
     if not path.is_file():
         raise BadImage(f"{path}: no such file (build it with `make -C firmware -f pio.mk build`)")
     image = path.read_bytes()
     if image[:4] == b"\x7fELF":
         image = elf_to_binary(path)
     check_image(image, str(path))
+    return image
+
+
+def flash_file(url: str, path: Path, ready: Callable[[], None] | None = None, **kwargs) -> FlashResult:
+    """Open the port (any pyserial URL) and flash the binary at path. `ready()` is called once
+    the file is read and checked and the port is open, before the dialogue begins: the moment
+    to ask the user to press reset (not before: a missing file or port is said first)."""
+    import serial
+
+    image = load_image(path)
     try:
         port = serial.serial_for_url(url, baudrate=BOOTLOADER_BAUD, timeout=0.02, write_timeout=5.0)
     except (serial.SerialException, ValueError) as e:
         raise FlashError(f"cannot open {url}: {e}") from None
     try:
+        if ready is not None:
+            ready()
         return flash_image(port, image, **kwargs)
     except serial.SerialTimeoutException:
         raise ShortWrite(f"writing to {url} timed out: the port stopped taking bytes") from None

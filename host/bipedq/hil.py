@@ -205,7 +205,7 @@ def firmware_path(kind: str) -> Path:
     path = {"native": paths.NATIVE_FIRMWARE, "qemu": paths.QEMU_FIRMWARE_ELF,
             "cm530-emu": paths.PIO_BUILD / "cm530" / "firmware.bin"}[kind]
     if not path.is_file():
-        raise UserError(f"{path} is not built: run `make -C firmware -f pio.mk build`")
+        raise UserError(f"{path} is not built: run `make firmware` in the checkout (PlatformIO, offline)")
     if kind == "qemu" and not shutil.which("qemu-system-arm"):
         raise UserError("qemu-system-arm is not installed: run `make setup`")
     if kind == "cm530-emu":

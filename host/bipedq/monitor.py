@@ -81,6 +81,23 @@ class Recorder:
     def __exit__(self, *exc):
         self.close()
 
+    @staticmethod
+    def check(path: Path) -> None:
+        """Raise now the OSError Recorder(path) would raise later (a folder the user cannot write,
+        a path that is a folder), so `monitor --record` says so before it connects. It changes
+        nothing the recorder would not: an existing file is opened to append and left as it is
+        (the recording replaces it only once the link is up), a new one is created and removed
+        again; missing folders above it are made, as the recorder makes them."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            with open(path, "ab"):
+                pass
+        else:
+            with open(path, "xb"):
+                pass
+            path.unlink()
+
 
 def grid_cell(state: int) -> tuple[int, int] | None:
     """(row from the heel, col from -x) of a grid state; None for FALLEN."""

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable, TextIO
 
 from bipedq.errors import UserError
-from bipedq.learners import trainer
+from bipedq import training
 from bipedq.robot_env import RobotEnv
 from bipedq_core import messages as M
 
@@ -55,11 +55,11 @@ def rig_reset(rig, link) -> Callable[[], None]:
     return reset
 
 
-def train_on_robot(cfg: trainer.RunConfig, out: str | Path, link, reset_robot: Callable[[], None],
+def train_on_robot(cfg: training.RunConfig, out: str | Path, link, reset_robot: Callable[[], None],
                    distance_m: Callable[[int], float] | None = None, resume: bool = False,
                    progress: bool = True, wait_ms: int = 0, on_host_lost: str = "stand",
-                   robot_id: str = "robot", generation: int | None = None) -> trainer.TrainSummary:
-    """trainer.train on the robot behind `link`: a checkpoint after every episode, no greedy
+                   robot_id: str = "robot", generation: int | None = None) -> training.TrainSummary:
+    """training.train on the robot behind `link`: a checkpoint after every episode, no greedy
     evaluations (each would be an episode on the robot), table.bin = the last policy. The walk
     is ended (the robot stands) however the run ends."""
     if on_host_lost not in ON_HOST_LOST:
@@ -74,7 +74,7 @@ def train_on_robot(cfg: trainer.RunConfig, out: str | Path, link, reset_robot: C
         return env
 
     try:
-        return trainer.train(cfg, out, resume=resume, progress=progress, env_factory=factory,
+        return training.train(cfg, out, resume=resume, progress=progress, env_factory=factory,
                              generation=generation, greedy_evals=False)
     finally:
         for env in envs:
@@ -89,8 +89,8 @@ def init_settings(init_dir: str | Path, algo: str) -> tuple[dict, int]:
     ckpt = Path(init_dir) / "checkpoint.npz"
     if not ckpt.exists():
         return {}, 0
-    meta = trainer.read_checkpoint(ckpt)[0]
-    known = trainer.hyper_fields(algo) if algo in trainer.HYPER_CLASSES else set()  # RunConfig names a bad algo
+    meta = training.read_checkpoint(ckpt)[0]
+    known = training.hyper_fields(algo) if algo in training.HYPER_CLASSES else set()  # RunConfig names a bad algo
     hyper = {k: v for k, v in meta["config"].get("hyper", {}).items() if k in known}
     return hyper, int(meta.get("episodes_done", 0))
 

@@ -254,6 +254,12 @@ def decode_table(data: bytes) -> QuantisedTable:
 
 # ---- files ---------------------------------------------------------------------------------
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_table_file(path: str | os.PathLike, t: PolicyTable) -> bytes:
     """Encode and write atomically: a temp file in the same folder, fsync, os.replace. A reader
     sees the old table or the new one, never half of one. Returns the bytes written."""
@@ -262,6 +268,7 @@ def write_table_file(path: str | os.PathLike, t: PolicyTable) -> bytes:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())   # mkstemp's 0600 would make table.bin the odd one out
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

@@ -57,8 +57,9 @@ def _shown(path: Path) -> str:
 
 def run_config(name: str, runs: Path, **overrides):
     """configs/NAME.toml as a RunConfig, its KTL experiences looked for in `runs`."""
-    from bipedq.learners.trainer import RunConfig, load_config_file
-    data = load_config_file(paths.ROOT / "configs" / f"{name}.toml")
+    from bipedq import datafiles
+    from bipedq.training import RunConfig, load_config_file
+    data = load_config_file(datafiles.config_file(name))
     if data.get("experiences"):
         data["experiences"] = [str(runs / Path(e).name) for e in data["experiences"]]
     data.pop("description", None)
@@ -70,7 +71,7 @@ def train_tables(runs: Path, names: list[str], echo=print) -> None:
     """Train every configs/NAME.toml whose RUNS/NAME/table.bin is missing (resuming a started
     one); re-export a table built from an older protocol schema or profile from its checkpoint."""
     from bipedq.errors import UserError
-    from bipedq.learners.trainer import reexport_table, train
+    from bipedq.training import reexport_table, train
     for name in names:
         out = runs / name
         if (out / "table.bin").exists():
@@ -193,7 +194,7 @@ def train_on_sim3d(runs: Path, episodes: int = task.PAPER_EPISODES, seed: int = 
                    echo=print) -> dict[str, Path]:
     """DAQ and CAQ on flat ground trained on sim3d from scratch, with the paper's settings
     (configs/flat_daq.toml and flat_caq.toml, sim = "sim3d"): {name: run directory}."""
-    from bipedq.learners.trainer import train
+    from bipedq.training import train
     out = {}
     for name in ("flat_daq", "flat_caq"):
         d = runs / "sim3d" / name

@@ -14,8 +14,9 @@ from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.common import Decision
 from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, Experience, cells_moved, ktl_reward
-from bipedq.learners.trainer import (Finalists, RunConfig, _separate_greedy, read_checkpoint,
-                                     read_eval_log, read_log, save_checkpoint, train)
+from bipedq.training import (Finalists, RunConfig, read_checkpoint,
+                             read_eval_log, read_log, save_checkpoint, train)
+from bipedq.training.export import separate_greedy
 from learners_toyenv import toy_factory
 
 
@@ -281,7 +282,7 @@ def test_separated_q_keeps_greedy_actions_through_quantisation():
     q = np.round(rng.normal(-1, 0.01, (7, 82, 16)), 3)
     q[0, 0, :] = 0.0
     q[0, 0, 9] = 1e-9                 # greedy 9 by a hair: rounding would tie it with 0..8
-    sep = _separate_greedy(q, margin=2 * 2.0 ** -8)
+    sep = separate_greedy(q, margin=2 * 2.0 ** -8)
     quantised = np.round(sep * 256)
     assert np.array_equal(quantised.argmax(axis=-1), q.argmax(axis=-1))
     assert np.abs(sep - q).max() <= 2 * 2.0 ** -8
@@ -295,9 +296,9 @@ def _cli_error(capsys, argv):
 
 
 def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):
-    assert "unknown terrain 'moon'" in _cli_error(
+    assert "invalid choice: 'moon'" in _cli_error(
         capsys, ["train", "--algo", "caq", "--terrain", "moon", "--episodes", "5", "--out", str(tmp_path / "x")])
-    assert "seesaw" in _cli_error(
+    assert "--algo ktl" in _cli_error(
         capsys, ["train", "--algo", "caq", "--terrain", "seesaw", "--episodes", "5", "--out", str(tmp_path / "x")])
     assert "no table.bin" in _cli_error(
         capsys, ["train", "--algo", "ktl", "--terrain", "seesaw", "--episodes", "5",
@@ -307,7 +308,7 @@ def test_cli_bad_input_is_one_clear_line(tmp_path, capsys):
     (bad / "checkpoint.npz").write_bytes(b"PK\x03\x04 not really a zip")
     assert "is corrupt" in _cli_error(capsys, ["train", "--resume", "--out", str(bad)])
     assert "no checkpoint" in _cli_error(capsys, ["train", "--resume", "--out", str(tmp_path / "none")])
-    assert "not valid TOML" in _cli_error(capsys, ["train", "--config", str(bad / "checkpoint.npz"),
+    assert "not a valid TOML" in _cli_error(capsys, ["train", "--config", str(bad / "checkpoint.npz"),
                                                    "--out", str(tmp_path / "y")])
     assert "no-such-family" in _cli_error(
         capsys, ["train", "--algo", "daq", "--terrain", "flat", "--episodes", "5", "--robots",
@@ -375,7 +376,7 @@ def test_every_training_config_builds_its_learner():
     # a config's typo (an unknown key, a prior of 6 phases) shows here, not an hour into a run
     from pathlib import Path
 
-    from bipedq.learners.trainer import load_config_file, make_learner
+    from bipedq.training import load_config_file, make_learner
     configs = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml"))
     assert any(p.name == "flat_daq_family_phases.toml" for p in configs)
     for path in configs:

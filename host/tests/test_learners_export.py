@@ -13,7 +13,7 @@ from bipedq.learners.caq import CAQ
 from bipedq.learners.common import Policy
 from bipedq.learners.daq import DAQ
 from bipedq.learners.ktl import KTL, Experience
-from bipedq.learners.trainer import RunConfig, read_checkpoint, train
+from bipedq.training import RunConfig, read_checkpoint, train
 from learners_toyenv import toy_factory
 
 

@@ -11,7 +11,7 @@ import pytest
 from bipedq.cli import main
 from bipedq.evaluate import evaluate_table, load_table
 from bipedq.learners import common
-from bipedq.learners.trainer import RunConfig, read_checkpoint, read_eval_log, read_log, train
+from bipedq.training import RunConfig, read_checkpoint, read_eval_log, read_log, train
 from bipedq_core import task
 
 pytest.importorskip("sim2d")
@@ -43,7 +43,7 @@ def test_learning_on_flat_ground_walks_farther_than_the_untrained_table(tmp_path
     # 0: DAQ 2.68 m, CAQ 2.57 m). Training episodes: DAQ falls in 12 of its first 50 and 2 of its
     # last 50; CAQ in 21 and 16 (its sampled bias keeps costing falls).
     from bipedq.learners.daq import DAQ
-    from bipedq.learners.trainer import export_table
+    from bipedq.training import export_table
     out = caq_flat[0] if algo == "caq" else tmp_path / algo
     if algo == "daq":
         _train(out, algo)
@@ -153,7 +153,7 @@ def test_the_documented_caq_variants_run_and_change_what_they_say(tmp_path):
     import importlib.util
     from pathlib import Path
 
-    from bipedq.learners.trainer import read_checkpoint
+    from bipedq.training import read_checkpoint
     path = Path(__file__).resolve().parents[2] / "scripts" / "caq_variants.py"
     spec = importlib.util.spec_from_file_location("caq_variants", path)
     variants = importlib.util.module_from_spec(spec)
@@ -192,7 +192,7 @@ def _family_full(table, count=50) -> int:
 
 def test_training_over_a_family_walks_more_held_out_robots_than_an_untrained_table(tmp_path):
     from bipedq.learners.daq import DAQ
-    from bipedq.learners.trainer import export_table, make_learner
+    from bipedq.training import export_table, make_learner
     export_table(tmp_path / "untrained.bin", DAQ(), generation=1)
     untrained = _family_full(load_table(tmp_path / "untrained.bin"))
     results = {}
@@ -217,7 +217,7 @@ def test_an_evaluation_stops_early_only_when_walking_every_robot_would_not_make_
     # Whatever the bar, a judgement that stopped is one whose full figures are below it, and one
     # that did not is the full judgement itself, figure for figure (robots walked hardest first).
     from bipedq.learners.daq import DAQ, DAQConfig
-    from bipedq.learners.trainer import Judgement, SelectionJudge
+    from bipedq.training import Judgement, SelectionJudge
     cfg = RunConfig("daq", "flat", 1, 0, max_steps=80, robots="bioloid")
     env = common.make_env("flat", cfg.reward_lambda, robots="bioloid")
     robots = common.load_robot_family("bioloid").selection(8)
@@ -242,7 +242,7 @@ def test_an_evaluation_stops_early_only_when_walking_every_robot_would_not_make_
 def test_stopping_evaluations_early_keeps_the_finalists_and_the_table(tmp_path, monkeypatch):
     # The same run with every evaluation walking every selection robot writes the same
     # finalists.csv and table.bin: stopping early saves time and changes no choice.
-    from bipedq.learners import trainer
+    from bipedq import training
     cfg = RunConfig("daq", "flat", 40, 0, max_steps=60, robots="bioloid", selection_robots=4,
                     finalists=2, eval_every=5, hyper={"decay_T": 5.0, "prior_action": 10.0, "alpha": 0.9})
     train(cfg, tmp_path / "stopping", progress=False, generation=1)
@@ -250,7 +250,7 @@ def test_stopping_evaluations_early_keeps_the_finalists_and_the_table(tmp_path, 
     train(dataclasses.replace(cfg, episodes=20), tmp_path / "resumed", progress=False, generation=1)
     train(cfg, tmp_path / "resumed", resume=True, progress=False, generation=1)
     assert (tmp_path / "resumed" / "eval.csv").read_bytes() == (tmp_path / "stopping" / "eval.csv").read_bytes()
-    monkeypatch.setattr(trainer.Finalists, "entry_key", lambda self: None)
+    monkeypatch.setattr(training.Finalists, "entry_key", lambda self: None)
     train(cfg, tmp_path / "every_robot", progress=False, generation=1)
     files = lambda d: [(tmp_path / d / f).read_bytes() for f in ("finalists.csv", "table.bin", "log.csv")]  # noqa: E731
     assert files("stopping") == files("every_robot")
@@ -394,7 +394,7 @@ def test_a_greedy_evaluation_through_walk_fixed_is_the_step_by_step_episode(caq_
     # evaluate_greedy asks the greedy policy once per (phase, state, stage) and walks without
     # each step's observation and info (BioloidEnv.walk_fixed): the same episode, bit for bit.
     from bipedq.learners.ktl import KTL, load_experience
-    from bipedq.learners.trainer import make_learner
+    from bipedq.training import make_learner
     out, _ = caq_flat
     caq = make_learner(RunConfig("caq", "flat", 1))
     caq.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])
@@ -415,7 +415,7 @@ def test_a_training_episode_through_walk_learning_is_the_step_by_step_episode(ca
     # learn): the same episodes, the same draws and the same learned arrays as step by step,
     # for DAQ, CAQ and KTL, learning or only exploring.
     from bipedq.learners.ktl import KTL, load_experience
-    from bipedq.learners.trainer import make_learner
+    from bipedq.training import make_learner
     out, _ = caq_flat
     experiences = [load_experience(out), load_experience(out)]
 

@@ -4,10 +4,13 @@ repeating a finished run; a bad sweep file is one error naming its key; a failin
 stop the others. One Ray instance for the module (ray.init costs seconds)."""
 from __future__ import annotations
 
+import contextlib
 import io
+import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -112,7 +115,7 @@ episodes = 5
 algo = ["daq"]
 terrain = ["flat"]
 seeds = [1, 2, 3]
-episodes = 1500     # ~6 s a run on a quiet core: long enough to be caught mid-way, twice
+episodes = 1500     # ~6 s a run on a quiet core; the test stops its workers mid-way, twice
 """
 
 
@@ -123,7 +126,7 @@ def _journal(out: Path) -> list[str]:
 
 def _checkpoint_episodes(run: Path) -> int:
     """Episodes done in a run's checkpoint (0 without one); checkpoints are replaced atomically."""
-    from bipedq.learners.trainer import read_checkpoint
+    from bipedq.training import read_checkpoint
     ckpt = run / "checkpoint.npz"
     return int(read_checkpoint(ckpt)[0]["episodes_done"]) if ckpt.exists() else 0
 
@@ -142,65 +145,185 @@ def _log_rows(path: Path) -> int:
     return max(0, path.read_text().count("\n") - 1) if path.exists() else 0
 
 
+# The killed-sweep test catches the driver's workers at known points by stopping them (SIGSTOP):
+# what they wrote is read while it cannot change, never raced against how fast they train.
+
+def _proc_stat(pid: int, task: int | None = None) -> list[str]:
+    """/proc/PID/stat's fields after "(comm)": [state, ppid, ...]; [] once the process is gone."""
+    path = Path("/proc", str(pid), *(("task", str(task)) if task else ()), "stat")
+    try:
+        return path.read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return []
+
+
+def _pool_workers(driver: int) -> list[int]:
+    """The sweep driver's process-pool workers (multiprocessing's spawned children)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            if d.name.isdigit() and int(_proc_stat(int(d.name))[1]) == driver \
+                    and b"--multiprocessing-fork" in (d / "cmdline").read_bytes():
+                pids.append(int(d.name))
+    return pids
+
+
+def _gone(pid: int) -> bool:
+    return (_proc_stat(pid) or ["X"])[0] in "XZ"
+
+
+def _freeze(pids: list[int]) -> None:
+    """SIGSTOP, and wait until every thread of each stands still."""
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
+
+    def still(pid: int) -> bool:
+        with contextlib.suppress(OSError):
+            return all((_proc_stat(pid, int(t.name)) or ["X"])[0] in "TXZ"
+                       for t in Path("/proc", str(pid), "task").iterdir())
+        return True
+    _wait_for(lambda: all(still(pid) for pid in pids), 60, "the workers to stop")
+
+
+def _thaw(pids: list[int]) -> None:
+    for pid in pids:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGCONT)
+
+
+def _trains(pid: int) -> str | None:
+    """The run a worker is training: the one whose log.csv it holds open for appending (bipedq
+    train's episode loop, inside which its Ctrl-C handler is installed)."""
+    fds = Path("/proc", str(pid), "fd")
+    with contextlib.suppress(OSError):
+        for fd in fds.iterdir():
+            with contextlib.suppress(OSError, ValueError):
+                target = os.readlink(fd)
+                flags = (fds.parent / "fdinfo" / fd.name).read_text().split("flags:", 1)[1].split()[0]
+                if target.endswith("/log.csv") and int(flags, 8) & os.O_APPEND:
+                    return Path(target).parent.name
+    return None
+
+
+def _sigint_pending(pid: int) -> bool:
+    with contextlib.suppress(OSError):
+        masks = [ln.split()[1] for ln in Path("/proc", str(pid), "status").read_text().splitlines()
+                 if ln.startswith(("SigPnd:", "ShdPnd:"))]
+        return any(int(m, 16) & (1 << (signal.SIGINT - 1)) for m in masks)
+    return False
+
+
+def _catch(p: subprocess.Popen, ready, what: str) -> tuple[list[int], dict[int, str | None]]:
+    """Stop the driver's workers at a moment `ready({worker: run it trains})` holds: it is asked
+    again once they stand still, and if it no longer holds they go on and the search too. Returns
+    the stopped workers and what each trains."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        assert p.poll() is None, f"the sweep ended before {what}: {p.communicate()[0]}"
+        workers = _pool_workers(p.pid)
+        if workers and ready({w: _trains(w) for w in workers}):
+            _freeze(workers)
+            trains = {w: _trains(w) for w in workers}
+            if ready(trains):
+                return workers, trains
+            _thaw(workers)
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.mark.skipif(not Path("/proc/self/fdinfo").is_dir(), reason="reads its workers' state in /proc (Linux)")
 def test_a_killed_sweep_resumes_without_repeating_a_finished_run(tmp_path):
     path = _sweep_file(tmp_path, GRID_KILL)
     out = tmp_path / "out"
-    names = [r.name for r in grid.load_sweep(path).runs]
+    sweep = grid.load_sweep(path)
+    names = [r.name for r in sweep.runs]
     cmd = [sys.executable, "-m", "bipedq.cli", "sweep", str(path), "--out", str(out), "--jobs", "2", "--plain"]
+    drivers: list[subprocess.Popen] = []
+    stopped: list[int] = []          # workers the test stopped: none is left behind if it fails
 
     def start():
         # SIGINT as a terminal delivers it: a test run in the background (nohup, CI) inherits it
         # ignored, and an ignored Ctrl-C is rightly ignored by the sweep too.
-        return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        drivers.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)))
+        return drivers[-1]
 
     def done_runs() -> list[str]:
         return [ln.split(" ", 1)[1] for ln in _journal(out) if ln.startswith("done ")]
 
-    def training(n: int):
-        return [r for r in names if r not in done_runs() and _log_rows(out / r / "log.csv") >= n]
+    def mid_way(r: str, rows: int) -> bool:
+        """Not done, at least `rows` episodes in, and two or more still to go (a Ctrl-C now stops
+        it after the episode it is in, before its last)."""
+        n = _log_rows(out / r / "log.csv")
+        return r not in done_runs() and rows <= n <= sweep.run(r).episodes - 2
 
-    # 1: SIGKILL the driver once the first run is done and another is mid-way
-    p = start()
-    _wait_for(lambda: done_runs() and training(3), 60, "a finished run and one training")
-    p.send_signal(signal.SIGKILL)
-    p.wait()
-    finished = {r: (out / r / "log.csv").stat().st_mtime_ns for r in done_runs()}
-    assert finished
-    sizes = {r: _log_rows(out / r / "log.csv") for r in names}
-    time.sleep(1.0)          # its workers died with it: nothing writes into the runs any more
-    assert {r: _log_rows(out / r / "log.csv") for r in names} == sizes
+    try:
+        # 1: SIGKILL the driver with the first run done and another mid-way: its workers stopped
+        # there, so the kill finds exactly that, however fast they train
+        p = start()
+        workers, _ = _catch(p, lambda trains: done_runs() and any(r and mid_way(r, 3) for r in trains.values()),
+                            "a finished run and one training")
+        stopped += workers
+        sizes = {r: _log_rows(out / r / "log.csv") for r in names}
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        _wait_for(lambda: all(_gone(w) for w in workers), 60, "its workers to die with it")
+        assert {r: _log_rows(out / r / "log.csv") for r in names} == sizes    # nothing writes any more
+        finished = {r: (out / r / "log.csv").stat().st_mtime_ns for r in done_runs()}
+        assert finished
 
-    # 2: start again; interrupt it (SIGINT, as Ctrl-C) while a run trains: it checkpoints and
-    # stops. "Trains" = a run not done has checkpointed past where the kill left it: its first
-    # new checkpoint comes 50 episodes in, with over a thousand still to go (log.csv is written
-    # through a buffer, so its rows are no clock).
-    checkpoints = {r: _checkpoint_episodes(out / r) for r in names}
-    p = start()
-    _wait_for(lambda: any(_checkpoint_episodes(out / r) > checkpoints[r] for r in names if r not in done_runs()),
-              60, "a run training in the second sweep")
-    p.send_signal(signal.SIGINT)
-    text = p.communicate(timeout=60)[0]
-    assert p.returncode == 130, text
-    assert "interrupted" in text
+        # 2: start again; interrupt it (SIGINT, as Ctrl-C) while a run trains: it checkpoints and
+        # stops. Its workers are stopped where a run not done has checkpointed past where the kill
+        # left it (its first new checkpoint comes 50 episodes in) with episodes still to go, and
+        # the driver knows which run each trains (it journaled their start: it holds their pids);
+        # they go on once the driver's Ctrl-C is pending in each.
+        checkpoints = {r: _checkpoint_episodes(out / r) for r in names}
+        seen = len(_journal(out))
 
-    # 3: start again: it finishes everything
-    p = start()
-    text = p.communicate(timeout=120)[0]
-    assert p.returncode == 0, text
-    journal = _journal(out)
-    for r in names:
-        starts = [ln for ln in journal if ln.startswith(f"start {r} ")]
-        assert (out / r / "table.bin").exists()
-        rows = (out / r / "log.csv").read_text().splitlines()[1:]
-        assert [int(row.split(",")[0]) for row in rows] == list(range(1, len(rows) + 1))
-        assert len(rows) == grid.load_sweep(path).run(r).episodes
-        if r in finished:            # done before the kill: never started again, never rewritten
-            assert len(starts) == 1, journal
-            assert (out / r / "log.csv").stat().st_mtime_ns == finished[r]
-    # the interrupted run went on from its checkpoint, not from the start
-    assert any(ln.startswith("start ") and not ln.endswith(" at episode 0") for ln in journal), journal
-    assert f"all {len(names)} runs complete" in text
+        def interruptible(trains) -> bool:
+            started = {ln.split()[1] for ln in _journal(out)[seen:] if ln.startswith("start ")}
+            running = [r for r in trains.values() if r]
+            return bool(running) and set(running) <= started and any(
+                _checkpoint_episodes(out / r) > checkpoints[r] and mid_way(r, 0) for r in running)
+
+        p = start()
+        workers, trains = _catch(p, interruptible, "a run training in the second sweep")
+        stopped += workers
+        p.send_signal(signal.SIGINT)
+        _wait_for(lambda: all(_sigint_pending(w) for w, r in trains.items() if r), 60,
+                  "the driver to pass Ctrl-C on to its workers")
+        _thaw(workers)
+        text = p.communicate(timeout=60)[0]
+        assert p.returncode == 130, text
+        assert "interrupted" in text
+
+        # 3: start again: it finishes everything
+        p = start()
+        text = p.communicate(timeout=300)[0]
+        assert p.returncode == 0, text
+        journal = _journal(out)
+        for r in names:
+            starts = [ln for ln in journal if ln.startswith(f"start {r} ")]
+            assert (out / r / "table.bin").exists()
+            rows = (out / r / "log.csv").read_text().splitlines()[1:]
+            assert [int(row.split(",")[0]) for row in rows] == list(range(1, len(rows) + 1))
+            assert len(rows) == grid.load_sweep(path).run(r).episodes
+            if r in finished:            # done before the kill: never started again, never rewritten
+                assert len(starts) == 1, journal
+                assert (out / r / "log.csv").stat().st_mtime_ns == finished[r]
+        # the interrupted run went on from its checkpoint, not from the start
+        assert any(ln.startswith("start ") and not ln.endswith(" at episode 0") for ln in journal), journal
+        assert f"all {len(names)} runs complete" in text
+    finally:
+        for d in drivers:
+            if d.poll() is None:
+                d.kill()
+                d.communicate()
+        for w in stopped:            # dies with its driver; this only if that ever failed
+            with contextlib.suppress(OSError):
+                if (_proc_stat(w) or ["X"])[0] == "T" and b"--multiprocessing-fork" in Path(
+                        "/proc", str(w), "cmdline").read_bytes():
+                    os.kill(w, signal.SIGKILL)
 
 
 # ---- bad sweep files ----------------------------------------------------------------------------
@@ -316,6 +439,27 @@ seeds = [0]
 """
 
 
+def _train_held_at_its_first_checkpoint(run, progress):
+    """jobs.train_job, except that once its first checkpoint (episode 50) is written it trains no
+    further: it waits there, its watcher sending that checkpoint back, until the driver stops it
+    (ray.cancel ends the worker, and the wait). So the driver's Ctrl-C comes after a checkpoint
+    came back and before the run could end, however fast the machine. (The wait is bounded only
+    so that a driver that never stops it fails the test instead of hanging it.)"""
+    from unittest import mock
+    from bipedq.sweep.jobs import train_job
+    from bipedq.training import train
+    loop = sys.modules[train.__module__]          # where the episode loop looks save_checkpoint up
+    save = loop.save_checkpoint
+
+    def save_then_hold(*args, **kwargs):
+        save(*args, **kwargs)
+        threading.Event().wait(300)
+        raise RuntimeError("held at its first checkpoint, and the driver never stopped the run")
+
+    with mock.patch.object(loop, "save_checkpoint", save_then_hold):
+        return train_job(run, progress)
+
+
 class _CtrlCOnceCheckpointed(PlainView):
     """Ctrl-C on the driver as soon as the first checkpoint (episode 50) came back from Ray."""
 
@@ -333,12 +477,19 @@ def test_a_ray_run_stopped_mid_way_resumes_from_the_checkpoint_it_sent_back(tmp_
     out = tmp_path / "out"
     run = grid.load_sweep(path).runs[0]
     ckpt = out / run.name / "checkpoint.npz"
-    outcome = executor.run(grid.jobs(grid.load_sweep(path), out), out, executor.RayRunner("auto"),
-                           view=_CtrlCOnceCheckpointed(ckpt), journal=out / "sweep.log")
+    jobs = grid.jobs(grid.load_sweep(path), out)
+    jobs[0].fn = _train_held_at_its_first_checkpoint
+    this_file = sys.modules[__name__]
+    ray_instance.cloudpickle.register_pickle_by_value(this_file)   # a Ray worker cannot import it
+    try:
+        outcome = executor.run(jobs, out, executor.RayRunner("auto"), view=_CtrlCOnceCheckpointed(ckpt),
+                               journal=out / "sweep.log")
+    finally:
+        ray_instance.cloudpickle.unregister_pickle_by_value(this_file)
     assert outcome.interrupted == [run.name] and not (out / run.name / "table.bin").exists()
-    from bipedq.learners.trainer import read_checkpoint
+    from bipedq.training import read_checkpoint
     at = read_checkpoint(ckpt)[0]["episodes_done"]       # the driver holds the run at a checkpoint
-    assert at in (50, 100, 150) and _log_rows(out / run.name / "log.csv") >= at
+    assert at == 50 and _log_rows(out / run.name / "log.csv") >= at
     resumed, shown = _run(path, out, executor.LocalRunner(1))
     assert resumed.ok, shown
     assert f"start {run.name} (resuming at episode {at})" in shown

@@ -50,7 +50,7 @@ def measure(phases: int, sweep_every: int | None = None) -> dict:
     from bipedq.evaluate import evaluate_table
     from bipedq.hil import walk
     from bipedq.learners.ktl import Experience
-    from bipedq.learners.trainer import export_table
+    from bipedq.training import export_table
     from bipedq.link.client import RobotLink
     from bipedq.tablefile import read_table_file
 

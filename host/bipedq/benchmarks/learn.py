@@ -57,7 +57,7 @@ def run(args) -> int:
     from bipedq.learners.caq import CAQ
     from bipedq.learners.daq import DAQ
     from bipedq.learners.ktl import KTL, Experience
-    from bipedq.learners.trainer import RunConfig, read_log, train
+    from bipedq.training import RunConfig, read_log, train
     quick = getattr(args, "quick", False)
     n = 5000 if quick else 30000
     experience = Experience.constant(0)

@@ -13,7 +13,7 @@ def run(args) -> int:
     from bipedq import robustness
     from bipedq.evaluate import load_table, table_policy
     from bipedq.learners.common import load_robot_family
-    from bipedq.learners.trainer import RunConfig, train
+    from bipedq.training import RunConfig, train
     count = 10 if args.quick else ROBOTS
     with tempfile.TemporaryDirectory() as tmp:
         # a briefly trained table: most of its walks end early, some go the whole 300 phases

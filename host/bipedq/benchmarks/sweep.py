@@ -84,7 +84,7 @@ def run(args) -> int:
         from bipedq.sweep.executor import INSTALL_RAY
         print(f"  Ray is not installed ({INSTALL_RAY}): skipped")
         return 0
-    from bipedq.learners.trainer import read_checkpoint
+    from bipedq.training import read_checkpoint
     from bipedq.sweep import executor
     episodes, repeats = (40, 1) if args.quick else (150, 2)
     local, on_ray, noop_local, noop_ray, init_s = [], [], [], [], []

@@ -13,8 +13,16 @@ def _names() -> list[str]:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="measure speed and size figures (make bench runs `all`)")
-    p.add_argument("name", choices=_names() + ["all"], help="which benchmark")
+    from bipedq.commands import add_command
+    p = add_command(
+        sub, "bench", help="measure speed and size figures (make bench runs `all`)",
+        description="Run one benchmark (a module of bipedq/benchmarks/), or all of them, and print "
+        "its figures: simulator and learner speed, firmware size and step cost, link and upload "
+        "throughput. Writes nothing.",
+        examples=["bipedq bench sim                  # sim2d and sim3d against real time",
+                  "bipedq bench firmware_size        # flash, RAM and stack per board",
+                  "bipedq bench all --quick"])
+    p.add_argument("name", choices=_names() + ["all"], help="which benchmark (all: each in turn)")
     p.add_argument("--quick", action="store_true", help="shorter runs, noisier figures")
     p.set_defaults(func=run)
 

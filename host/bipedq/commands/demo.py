@@ -12,12 +12,21 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="train, boot the firmware in QEMU, upload, walk; plots and a GIF in --out")
-    p.add_argument("--out", type=Path, default=Path("out"), help="output directory (default out/)")
-    p.add_argument("--episodes", type=int, default=300, help="CAQ training episodes (paper: 2500; default 300)")
-    p.add_argument("--steps", type=int, default=300, help="gait phases to walk in the loop (default 300)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--firmware", choices=("qemu", "native"), default="qemu", help="which build to boot (default qemu)")
+    from bipedq.commands import add_command
+    p = add_command(
+        sub, "demo", help="train, boot the firmware in QEMU, upload, walk; plots and a GIF in --out",
+        description="The whole loop in one go (what `make demo` runs): train CAQ on flat ground with "
+        "a short schedule, build and boot the real firmware, upload the table over its serial link and "
+        "walk it in closed loop on the virtual robot.\nWrites OUT/train/ (the run), results.md, "
+        "results.json, hil_telemetry.csv, learning_curve.png, zmp_trace.png, walk.gif and walk.png.",
+        examples=["bipedq demo --out out",
+                  "bipedq demo --out out --episodes 100 --no-gif       # quicker, no GIF",
+                  "bipedq demo --out out --firmware native --no-build  # the host build, already built"])
+    p.add_argument("--out", type=Path, default=Path("out"), help="output directory")
+    p.add_argument("--episodes", type=int, default=300, help="CAQ training episodes; the paper trains 2500")
+    p.add_argument("--steps", type=int, default=300, help="gait phases to walk in the loop")
+    p.add_argument("--seed", type=int, default=0, help="seed of the training run and of the walk's simulator")
+    p.add_argument("--firmware", choices=("qemu", "native"), default="qemu", help="which build to boot")
     p.add_argument("--no-build", action="store_true", help="use the firmware already built")
     p.add_argument("--no-gif", action="store_true", help="skip the GIF (the slowest figure)")
     p.set_defaults(func=run)
@@ -26,6 +35,11 @@ def register(sub) -> None:
 def _step(title: str) -> float:
     print(f"\n== {title}", flush=True)
     return time.monotonic()
+
+
+class TrainingRefused(Exception):
+    """bipedq train exited with status 2, having printed its one-line error (on a rerun with
+    other settings, its --resume check's): demo exits 2 and adds no line of its own."""
 
 
 def train(out: Path, episodes: int, seed: int) -> Path:
@@ -40,8 +54,19 @@ def train(out: Path, episodes: int, seed: int) -> Path:
            "--out", str(run_dir)]
     if (run_dir / "checkpoint.npz").exists():
         cmd.append("--resume")  # a rerun continues (or finds it finished) instead of refusing the dir
-    if subprocess.run(cmd).returncode != 0:
-        raise UserError(f"training failed: {' '.join(cmd)}")
+    with subprocess.Popen(cmd) as child:
+        while True:
+            try:
+                status = child.wait()
+                break
+            except KeyboardInterrupt:   # the child got the same Ctrl-C: let it checkpoint and stop
+                continue
+    if status == 130:
+        raise KeyboardInterrupt
+    if status == 2:         # bipedq train refused (a user error), and has said why in one line
+        raise TrainingRefused(status)
+    if status != 0:
+        raise UserError(f"training failed (exit status {status}): {' '.join(cmd)}")
     table = run_dir / "table.bin"
     if not table.is_file():
         raise UserError(f"training finished without writing {table}")
@@ -72,7 +97,7 @@ def plot_learning_curve(log_csv: Path, png: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from bipedq.learners.trainer import read_log
+    from bipedq.training import read_log
 
     log = read_log(log_csv)
     episodes = log["episode"]
@@ -146,12 +171,24 @@ def write_gif(table_path: Path, gif: Path, steps: int, seed: int) -> bool:
 
 
 def run(args) -> int:
+    from bipedq import options, runlock
+
+    options.at_least("--episodes", args.episodes, 1)      # before anything is written
+    options.at_least("--steps", args.steps, 1)
+    options.seed("--seed", args.seed)
+    with runlock.hold(args.out, runlock.argv_command()):   # makes OUT; a file there is refused
+        try:
+            return _run(args)
+        except TrainingRefused:
+            return 2
+
+
+def _run(args) -> int:
     from bipedq.commands.hil import report_lines
     from bipedq.hil import run_hil
     from bipedq.monitor import Recorder
 
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     t_all = _step(f"1/4 train CAQ on flat, {args.episodes} episodes (seed {args.seed})")
     table = train(out, args.episodes, args.seed)
     t_train = time.monotonic() - t_all

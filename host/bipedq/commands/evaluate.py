@@ -4,22 +4,31 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("evaluate", help="run a trained table's greedy policy (as the firmware "
-                       "runs it) and report distance, steps and falls; with --robots, on held-out "
-                       "robots of a family beside the best constant gait")
-    p.add_argument("run_dir", metavar="DIR", help="a run directory (or a table.bin file)")
-    p.add_argument("--terrain", help="flat, uphill, downhill or seesaw (default: the run's)")
+    from bipedq.commands import TERRAINS, add_command, add_table_argument
+    p = add_command(
+        sub, "evaluate", help="run a trained table's greedy policy (as the firmware "
+        "runs it) and report distance, steps and falls; with --robots, on held-out "
+        "robots of a family beside the best constant gait",
+        description="Walk a trained table's greedy policy, as the firmware runs it, in sim2d (or "
+        "sim3d) and print the distance, gait phases and falls of each episode; with --robots, on "
+        "held-out robots of a family beside the best constant gait. Writes nothing.",
+        examples=["bipedq evaluate runs/flat_caq --terrain flat --episodes 5",
+                  "bipedq evaluate runs/flat --robots bioloid --count 200   # robots it never saw",
+                  "bipedq evaluate runs/flat/table.bin --terrain flat --sim sim3d"])
+    add_table_argument(p, dest="run_dir", help="a run directory (its table.bin, and its checkpoint for "
+                       "the terrain) or a table.bin file")
+    p.add_argument("--terrain", choices=TERRAINS, help="the terrain to walk (default: the run's)")
     p.add_argument("--episodes", type=int, default=1,
                    help="episodes (env seeds 0..N-1; the sim is deterministic per seed)")
     p.add_argument("--max-steps", type=int, help="phases per episode (default: 300 flat, 100 otherwise)")
     p.add_argument("--actions", action="store_true", help="also print the action of every phase")
     p.add_argument("--robots", metavar="FAMILY", help="a robot family (configs/robots/NAME.toml or "
                    "a path): walk N held-out robots of it, beside the best constant paradigm action")
-    p.add_argument("--count", type=int, default=50, help="with --robots: how many robots (default 50)")
+    p.add_argument("--count", type=int, default=50, metavar="N", help="with --robots: how many robots")
     p.add_argument("--robot-seed", type=int, default=0, help="with --robots: which held-out set "
-                   "(the family's held-out stream, never drawn by training; default 0)")
+                   "(the family's held-out stream, never drawn by training)")
     p.add_argument("--sim", choices=["sim2d", "sim3d"], default="sim2d", help="the simulator to "
-                   "walk on: sim2d (default) or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
+                   "walk on: sim2d or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
     p.add_argument("--one-at-a-time", action="store_true", help="with --robots: also each range of "
                    "the family at its ends on the nominal robot")
     p.set_defaults(func=run)
@@ -31,7 +40,7 @@ def _run_config(run_dir: str) -> dict | None:
     ckpt = Path(run_dir) / "checkpoint.npz"
     if not ckpt.exists():
         return None
-    from bipedq.learners.trainer import read_checkpoint
+    from bipedq.training import read_checkpoint
     return read_checkpoint(ckpt)[0]["config"]
 
 
@@ -49,11 +58,17 @@ def run(args) -> int:
     from bipedq.errors import UserError
     from bipedq.evaluate import evaluate_table, load_table
     from bipedq.learners import common
+    from bipedq import options
+    options.at_least("--episodes", args.episodes, 1)
+    options.at_least("--max-steps", args.max_steps, 1)
+    options.at_least("--count", args.count, 1)
+    options.seed("--robot-seed", args.robot_seed)
+    from pathlib import Path
+    if not Path(args.run_dir).exists():     # else the first complaint would be a missing --terrain
+        raise UserError(f"{args.run_dir}: no such run folder or table file")
     # the checkpoint is read only when needed: the terrain, or a family run's start gait
     config = _run_config(args.run_dir) if not args.terrain or args.robots else None
     terrain = _terrain(args, config)
-    if args.episodes < 1:
-        raise UserError("--episodes must be at least 1")
     common.check_sim(args.sim)
     if args.robots:
         common.load_robot_family(args.robots)       # a bad family file: say so before anything runs
@@ -98,9 +113,6 @@ def _run_family(args, table, terrain: str, start_gait) -> int:
     import time
 
     from bipedq import robustness
-    from bipedq.errors import UserError
-    if args.count < 1:
-        raise UserError("--count must be at least 1")
     from tqdm import tqdm
     t0 = time.perf_counter()
     bar = (lambda xs: tqdm(xs, unit="robot", desc="held-out robots")) if sys.stderr.isatty() else None

@@ -2,24 +2,31 @@
 in closed loop against the virtual robot, beside the pure-Python evaluation of the same table."""
 from __future__ import annotations
 
-from pathlib import Path
 
 TERRAINS = ("flat", "uphill", "downhill", "seesaw")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("hil", help="closed-loop walk of the real firmware (native or QEMU) on the virtual robot")
+    from bipedq.commands import add_command, add_table_argument
+    p = add_command(
+        sub, "hil", help="closed-loop walk of the real firmware (native or QEMU) on the virtual robot",
+        description="Boot the real firmware (the host build, QEMU, or the CM-530 image emulated), "
+        "upload a table over its serial link and walk it in closed loop against the virtual robot, "
+        "beside the pure-Python evaluation of the same table; prints both. Writes nothing.",
+        examples=["bipedq hil --firmware qemu runs/flat",
+                  "bipedq hil --firmware qemu --robot sim3d --table runs/flat   # sim3d's MuJoCo robot on the bus",
+                  "bipedq hil --firmware native runs/seesaw_ktl/table.bin --terrain seesaw --steps 100"])
     p.add_argument("--firmware", choices=("native", "qemu", "cm530-emu"), default="native", help="which build to boot")
-    p.add_argument("--table", type=Path, required=True, help="table file (DIR/table.bin) or DIR")
-    p.add_argument("--terrain", choices=TERRAINS, default="flat")
-    p.add_argument("--steps", type=int, default=100, help="gait phases to walk (default 100)")
+    add_table_argument(p, help="a table file (DIR/table.bin) or a run directory DIR holding one")
+    p.add_argument("--terrain", choices=TERRAINS, default="flat", help="the terrain both sides walk")
+    p.add_argument("--steps", type=int, default=100, help="gait phases to walk")
     p.add_argument("--seed", type=int, default=0, help="simulator seed (the Python evaluation uses the same)")
     p.add_argument("--robots", metavar="FAMILY", help="walk a held-out robot of a family "
                    "(configs/robots/NAME.toml or a path) instead of the nominal one, both sides")
     p.add_argument("--robot-index", type=int, default=0, metavar="K",
-                   help="with --robots: which held-out robot (0-based, held-out seed 0; default 0)")
+                   help="with --robots: which held-out robot (0-based, held-out seed 0)")
     p.add_argument("--robot", choices=("sim2d", "sim3d"), default="sim2d", help="whose robot the "
-                   "virtual robot serves on the bus: sim2d's model (default) or sim3d's MuJoCo robot")
+                   "virtual robot serves on the bus: sim2d's model or sim3d's MuJoCo robot")
     p.add_argument("--period-ms", type=int, metavar="MS",
                    help="native only: control period (lock-step makes the walk independent of it)")
     p.set_defaults(func=run)
@@ -55,21 +62,22 @@ def report_lines(cmp, facts: dict, terrain: str) -> list[str]:
 
 
 def run(args) -> int:
+    from bipedq import options
     from bipedq.errors import UserError
     from bipedq.hil import run_hil
 
+    options.at_least("--steps", args.steps, 1)       # before the firmware boots
+    options.seed("--seed", args.seed)
+    options.at_least("--robot-index", args.robot_index, 0)
+    options.at_least("--period-ms", args.period_ms, 1, "ms")
     table = args.table / "table.bin" if args.table.is_dir() else args.table
     if not table.is_file():
         raise UserError(f"{table}: no such table file (train first: bipedq train ... --out DIR)")
-    if args.steps < 1:
-        raise UserError(f"--steps must be at least 1, not {args.steps}")
     from bipedq.learners.common import check_sim
     check_sim(args.robot)
     robot = None
     if args.robots:
         from bipedq.learners.common import load_robot_family
-        if args.robot_index < 0:
-            raise UserError(f"--robot-index must be >= 0, not {args.robot_index}")
         robot = load_robot_family(args.robots).held_out(args.robot_index + 1)[args.robot_index]
     cmp, facts = run_hil(args.firmware, table, args.terrain, args.steps, seed=args.seed, period_ms=args.period_ms,
                          robot_params=robot, sim=args.robot)

@@ -3,9 +3,15 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("status", help="show the firmware, its table and the link counters")
-    p.add_argument("--port", required=True, help="serial port or pyserial URL")
-    p.add_argument("--baud", type=int, default=57600)
+    from bipedq.commands import add_command
+    p = add_command(
+        sub, "status", help="show the firmware, its table and the link counters",
+        description="Ask the robot who its firmware is (version, board, schema and robot profile), "
+        "which table is in force, and the link's health counters; prints one fact a line. Writes nothing.",
+        examples=["bipedq status --port /dev/ttyUSB0",
+                  "bipedq status --port socket://127.0.0.1:5530    # a HIL rig or the emulated CM-530"])
+    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
+    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
     p.set_defaults(func=run)
 
 
@@ -36,7 +42,9 @@ def describe(info, table, pong) -> list[str]:
 
 def run(args) -> int:
     from bipedq.link.client import RobotLink
+    from bipedq import options
 
+    options.at_least("--baud", args.baud, 1)
     with RobotLink(args.port, baud=args.baud) as link:
         info = link.hello()
         table = link.table_status()

@@ -6,34 +6,43 @@ import sys
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "train", help="train DAQ/CAQ on flat or slopes, or KTL on the seesaw; writes DIR/table.bin",
-        description="Train a policy against the simulator. DIR gets log.csv (one row per "
-        "episode), checkpoint.npz (resumable) and, at the end, table.bin (for bipedq upload).")
+    from bipedq.commands import TERRAINS, add_command
+    p = add_command(
+        sub, "train", help="train DAQ/CAQ on flat or slopes, or KTL on the seesaw; writes DIR/table.bin",
+        description="Train a policy against the simulator (or on the robot: --port, --hil). DIR gets "
+        "log.csv (one row per episode), eval.csv, checkpoint.npz (resumable) and, at the end, "
+        "table.bin (for bipedq upload).",
+        examples=["bipedq train --config configs/flat_caq_family.toml --out runs/flat   # over a family of builds",
+                  "bipedq train --algo caq --terrain flat --episodes 2500 --seed 0 --out runs/flat_caq",
+                  "bipedq train --hil native --algo caq --terrain flat --episodes 20 --init runs/flat_caq "
+                  "--out runs/flat_caq_hil"])
     p.add_argument("--config", metavar="TOML", help="an experiment file (configs/*.toml); "
                    "options given here override it")
-    p.add_argument("--algo", choices=["daq", "caq", "ktl"])
-    p.add_argument("--terrain", help="flat, uphill, downhill (daq/caq) or seesaw (ktl)")
-    p.add_argument("--episodes", type=int, help="episodes to train (paper: 2500)")
-    p.add_argument("--seed", type=int, help="the run's one seed (default 0)")
+    p.add_argument("--algo", choices=["daq", "caq", "ktl"], help="the learner: daq (discrete-action "
+                   "Q-learning), caq (continuous-action: Gaussian biases per action) or ktl (the "
+                   "seesaw: chooses among trained CAQ experiences); required unless --config gives it")
+    p.add_argument("--terrain", choices=TERRAINS, help="flat, uphill, downhill (daq/caq) or seesaw "
+                   "(ktl); required unless --config gives it")
+    p.add_argument("--episodes", type=int, help="episodes to train (paper: 2500); required unless --config gives it")
+    p.add_argument("--seed", type=int, help="the run's one seed (default: 0)")
     p.add_argument("--experience", action="append", metavar="DIR",
                    help="KTL: a trained CAQ run directory (repeat: flat, uphill, downhill)")
     p.add_argument("--max-steps", type=int, help="steps (gait phases) per episode "
                    "(default: 300 on flat, 100 otherwise)")
-    p.add_argument("--reward-lambda", type=float, help="lambda of Eq. 9, in [0, 0.5] (default 0.1: docs/learners.md)")
+    p.add_argument("--reward-lambda", type=float, help="lambda of Eq. 9, in [0, 0.5] (default: 0.1, docs/learners.md)")
     p.add_argument("--eval-every", type=int, metavar="N", help="episodes between greedy "
-                   "evaluations (eval.csv; table.bin is the best one), default 25")
+                   "evaluations (eval.csv; table.bin is the best one; default: 25)")
     p.add_argument("--robots", metavar="FAMILY", help="train over a robot family "
                    "(configs/robots/NAME.toml, or a path): a new robot each episode, and the "
                    "greedy evaluations that choose table.bin judge over several of its robots")
     p.add_argument("--selection-robots", type=int, metavar="N", help="with --robots: robots of "
-                   "the family each greedy evaluation walks (default 50)")
+                   "the family each greedy evaluation walks (default: 50)")
     p.add_argument("--finalists", type=int, metavar="N", help="with --robots: the N best greedy "
                    "evaluations (the untrained policy competes too) walk again at the end on as "
                    "many fresh robots as --selection-robots; the best there becomes table.bin "
-                   "(finalists.csv; default 5)")
+                   "(finalists.csv; default: 5)")
     p.add_argument("--sim", choices=["sim2d", "sim3d"], help="the simulator to train on: sim2d "
-                   "(default) or sim3d, the independent MuJoCo robot (docs/sim3d.md)")
+                   "or sim3d, the independent MuJoCo robot (docs/sim3d.md; default: sim2d)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a learner parameter, e.g. --set decay_T=50 (a vector as a comma list)")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
@@ -50,74 +59,92 @@ def register(sub) -> None:
                        "socket://...): the firmware walks host-driven, the host learns")
     robot.add_argument("--hil", choices=["native", "qemu"], help="train on the virtual robot through "
                        "the real firmware (a HIL rig); episodes reset through its control channel")
-    robot.add_argument("--baud", type=int, default=57600, help="link baud rate (BT-210 default 57600)")
+    robot.add_argument("--baud", type=int, default=57600, help="with --port: link baud rate (the BT-210's)")
     robot.add_argument("--reset-command", metavar="CMD", help="with --port: run CMD before each episode "
                        "(exit 0 = the robot stands at its start) instead of asking on the terminal")
     robot.add_argument("--wait-ms", type=int, default=0, metavar="MS", help="how long each phase start "
                        "waits for the host's action before the firmware takes its own (1..255; "
-                       "default 0 = the firmware's 20 ms)")
+                       "default: 0, the firmware's 20 ms)")
     robot.add_argument("--on-host-lost", choices=["stand", "table"], default="stand",
-                       help="when the host stops answering: stand (default), or walk on with the robot's table")
+                       help="when the host stops answering: stand, or walk on with the robot's table")
     robot.add_argument("--upload-init", action="store_true", help="with --port and --init: upload the "
                        "init run's table.bin first, so the firmware's fallback is the policy the host starts from")
     p.set_defaults(func=run)
 
 
-def _parse_sets(items: list[str]) -> dict:
+def _parse_sets(items: list[str]) -> tuple[dict, dict]:
+    """--set NAME=VALUE items as (values, where each came from: "--set NAME=VALUE")."""
     from bipedq.errors import UserError
-    out = {}
+    out, origin = {}, {}
     for item in items:
         name, sep, value = item.partition("=")
-        if not sep:
-            raise UserError(f"--set {item!r}: expected NAME=VALUE")
+        if not sep or not name.strip():
+            raise UserError(f"--set {item!r}: expected NAME=VALUE, e.g. --set alpha=0.1")
         try:   # a comma list for a vector parameter: --set prior_bias_cdeg=-70,-30,...
             numbers = [float(v) for v in value.split(",")]
         except ValueError:
             raise UserError(f"--set {item!r}: {value!r} is not a number or a comma list of numbers") from None
         out[name.strip()] = numbers if "," in value else numbers[0]
-    return out
+        origin[name.strip()] = f"--set {item}"
+    return out, origin
+
+
+# The RunConfig field each command-line option sets (option name, args attribute, field).
+FLAG_FIELDS = (("--algo", "algo", "algo"), ("--terrain", "terrain", "terrain"),
+               ("--episodes", "episodes", "episodes"), ("--seed", "seed", "seed"),
+               ("--experience", "experience", "experiences"), ("--max-steps", "max_steps", "max_steps"),
+               ("--reward-lambda", "reward_lambda", "reward_lambda"),
+               ("--eval-every", "eval_every", "eval_every"), ("--robots", "robots", "robots"),
+               ("--selection-robots", "selection_robots", "selection_robots"),
+               ("--finalists", "finalists", "finalists"), ("--sim", "sim", "sim"),
+               ("--init", "init", "init"), ("--explore-from", "explore_from", "episode_offset"))
 
 
 def build_config(args):
-    """RunConfig from --config (if any) overridden by the command line."""
+    """RunConfig from --config (if any) overridden by the command line, checked in full
+    (RunConfig.validate) before anything runs: a problem names the file, flag or --set it came
+    from."""
+    from pathlib import Path
+
     from bipedq.errors import UserError
-    from bipedq.learners.trainer import RunConfig, load_config_file
-    data = {}
+    from bipedq.training import RunConfig, load_config_file, read_checkpoint
+    data, origin = {}, {}
     if args.resume:   # the checkpoint's settings are the base; anything given must agree
-        from pathlib import Path
-        from bipedq.learners.trainer import read_checkpoint
         ckpt = Path(args.out) / "checkpoint.npz"
         if not ckpt.exists():
             raise UserError(f"--resume: {args.out} holds no checkpoint.npz to resume from")
         data = read_checkpoint(ckpt)[0]["config"]
         data.pop("checkpoint_every", None)
+        origin = {k: f"checkpoint {ckpt}" for k in data}
     if args.config:
-        data.update(load_config_file(args.config))
-    for key, value in (("algo", args.algo), ("terrain", args.terrain), ("episodes", args.episodes),
-                       ("seed", args.seed), ("experiences", args.experience),
-                       ("max_steps", args.max_steps), ("reward_lambda", args.reward_lambda),
-                       ("eval_every", args.eval_every), ("robots", args.robots),
-                       ("selection_robots", args.selection_robots), ("finalists", args.finalists),
-                       ("sim", args.sim),
-                       ("init", args.init), ("episode_offset", args.explore_from)):
+        from_file = load_config_file(args.config)
+        data.update(from_file)
+        origin.update({k: f"config {args.config}" for k in from_file})
+        origin.update({f"hyper.{k}": f"config {args.config} [hyper]" for k in from_file.get("hyper", {})})
+    for flag, attr, key in FLAG_FIELDS:
+        value = getattr(args, attr)
         if value is not None:
-            data[key] = value
+            data[key], origin[key] = value, flag
     for key in ("algo", "terrain", "episodes"):
         if key not in data:
             raise UserError(f"--{key} is required (or give it in --config)")
     if data.get("init") and not args.resume:   # fine-tuning: the init run's learner, then ours
         from bipedq.robot_train import init_settings
         hyper, episodes = init_settings(data["init"], data["algo"])
+        origin.update({f"hyper.{k}": f"--init {data['init']}" for k in hyper if k not in data.get("hyper", {})})
         data["hyper"] = {**hyper, **data.get("hyper", {})}
         if args.explore_from is None:
             data["episode_offset"] = episodes
-    data["hyper"] = {**data.get("hyper", {}), **_parse_sets(args.set)}
-    return RunConfig(**data)
+    sets, set_origin = _parse_sets(args.set)
+    data["hyper"] = {**data.get("hyper", {}), **sets}
+    origin.update({f"hyper.{k}": v for k, v in set_origin.items()})
+    cfg = RunConfig(**data)
+    return cfg.validate(lambda name: origin.get(name, "the run's settings"))
 
 
 def run(args) -> int:
     from bipedq.errors import UserError
-    from bipedq.learners import trainer
+    from bipedq import training
     cfg = build_config(args)
     if args.generation is not None and not 0 < args.generation < 2 ** 32:
         raise UserError(f"--generation must be in 1..{2 ** 32 - 1}, not {args.generation}")
@@ -127,14 +154,17 @@ def run(args) -> int:
     if args.port or args.hil:
         s = _train_on_robot(cfg, args, progress)
     else:
-        s = trainer.train(cfg, args.out, resume=args.resume, progress=progress, generation=args.generation)
+        # without a terminal (a log file, CI), a plain line every 5% of the run instead of a bar
+        log_every = None if args.quiet or progress else max(1, cfg.episodes // 20)
+        s = training.train(cfg, args.out, resume=args.resume, progress=progress, generation=args.generation,
+                           log_every=log_every)
     rate = s.episodes_run / s.wall_s if s.wall_s > 0 else float("inf")
-    log = trainer.read_log(s.out / "log.csv")
+    log = training.read_log(s.out / "log.csv")
     tail = slice(-min(5, len(log["steps"])), None)
     print(f"{cfg.algo} {cfg.terrain} seed {cfg.seed}: {s.episodes_done}/{cfg.episodes} episodes "
           f"({s.episodes_run} in {s.wall_s:.1f} s, {rate:.1f} episodes/s); last 5: "
-          f"{log['steps'][tail].mean():.1f} steps, {log['distance_m'][tail].mean():.3f} m; "
-          f"falls {int(log['fallen'].sum())}")
+          f"{log['steps'][tail].mean():.1f} steps, {log['distance_m'][tail].mean():.3f} m, "
+          f"{int(log['fallen'][tail].sum())} fell; falls in all {int(log['fallen'].sum())}")
     if s.interrupted:
         print(f"interrupted: checkpoint saved at episode {s.episodes_done}; continue with "
               f"bipedq train --resume --out {args.out}", file=sys.stderr)

@@ -5,10 +5,16 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("upload", help="upload a policy table (hello, windowed chunks, read-back, commit)")
+    from bipedq.commands import add_command, add_table_argument
+    p = add_command(
+        sub, "upload", help="upload a policy table (hello, windowed chunks, read-back, commit)",
+        description="Send a policy table to the robot over its link in windowed chunks, read it back, "
+        "and commit it: the robot walks it from the next gait cycle. Writes nothing on this machine.",
+        examples=["bipedq upload --port /dev/ttyUSB0 runs/flat/table.bin",
+                  "bipedq upload --port socket://127.0.0.1:5530 --table runs/flat/table.bin   # a HIL rig"])
     p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
-    p.add_argument("table", type=Path, help="table file written by `bipedq train` (DIR/table.bin)")
-    p.add_argument("--baud", type=int, default=57600, help="link baud rate (BT-210 default 57600)")
+    add_table_argument(p, help="the table written by `bipedq train`: a run folder DIR or its DIR/table.bin")
+    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
     p.add_argument("--window", type=int, metavar="N", help="chunks in flight (default: what the firmware offers)")
     p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each answer")
     p.add_argument("--retries", type=int, default=5, help="retries of a request that got no answer")
@@ -16,12 +22,12 @@ def register(sub) -> None:
 
 
 def load_table(path: Path):
-    """(bytes, decoded header) of a table file, refusing a corrupt or foreign one clearly."""
-    from bipedq.errors import UserError
+    """(bytes, decoded header) of a table file or a run folder's table.bin, refusing a missing,
+    corrupt or foreign one clearly."""
+    from bipedq.evaluate import table_path
     from bipedq.tablefile import read_table_file
 
-    if not path.is_file():
-        raise UserError(f"{path}: no such table file (write one with `bipedq train ... --out DIR`)")
+    path = table_path(path)
     table = read_table_file(path)  # validates magic, hashes, dimensions, CRC
     return path.read_bytes(), table
 
@@ -47,7 +53,12 @@ def run(args) -> int:
     from bipedq.errors import UserError
     from bipedq.hil import wait_active
     from bipedq.link.client import RobotLink
+    from bipedq import options
 
+    options.at_least("--baud", args.baud, 1)          # before the link opens
+    options.at_least("--window", args.window, 1, "chunk")
+    options.above("--timeout", args.timeout, 0, "seconds")
+    options.at_least("--retries", args.retries, 0)
     data, table = load_table(args.table)
     with RobotLink(args.port, baud=args.baud, timeout_s=args.timeout, retries=args.retries) as link:
         info = link.hello()

@@ -1,14 +1,19 @@
 """`bipedq verify --port URL table.bin`: read the robot's active table back and compare it."""
 from __future__ import annotations
 
-from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("verify", help="read back the robot's active table and compare it with a file")
-    p.add_argument("--port", required=True, help="serial port or pyserial URL")
-    p.add_argument("table", type=Path, help="table file to compare against")
-    p.add_argument("--baud", type=int, default=57600)
+    from bipedq.commands import add_command, add_table_argument
+    p = add_command(
+        sub, "verify", help="read back the robot's active table and compare it with a file",
+        description="Read the table in force on the robot back over the link and compare it byte for "
+        "byte with a table file; exit status 2 and the first differing byte if they differ. Writes nothing.",
+        examples=["bipedq verify --port /dev/ttyUSB0 runs/flat/table.bin",
+                  "bipedq verify --port socket://127.0.0.1:5530 --table runs/flat/table.bin"])
+    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
+    add_table_argument(p, help="the table to compare against: a run folder DIR or its DIR/table.bin")
+    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
     p.set_defaults(func=run)
 
 
@@ -25,7 +30,9 @@ def run(args) -> int:
     from bipedq.errors import UserError
     from bipedq_core.messages import TableReadSource
     from bipedq.link.client import RobotLink
+    from bipedq import options
 
+    options.at_least("--baud", args.baud, 1)
     data, table = load_table(args.table)
     with RobotLink(args.port, baud=args.baud) as link:
         link.hello()

@@ -170,7 +170,7 @@ def random_index(rng: EpisodeDraws, n: int) -> int:
 
 @dataclass(frozen=True, eq=False)
 class Policy:
-    """A learner's policy as trainer.export_table writes it to table.bin, in floats. E is the
+    """A learner's policy as training.export_table writes it to table.bin, in floats. E is the
     number of experiences: 1 for DAQ and CAQ (Policy.single), one per CAQ table for KTL.
 
     q: [E, 7, 82, 16] Q[experience][phase-1][state][action];

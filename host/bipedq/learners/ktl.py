@@ -74,7 +74,7 @@ class Experience:
                    np.full((PHASES, STATES), action, dtype=np.int64))
 
     def policy(self) -> Policy:
-        """This experience alone, as trainer.export_table writes a single table."""
+        """This experience alone, as training.export_table writes a single table."""
         return Policy.single(self.q, self.bias_mean_cdeg.astype(float), self.bias_var)
 
     def env_action(self, phase: int, state: int) -> dict:
@@ -100,8 +100,13 @@ def load_experience(directory: str | Path) -> Experience:
     missing, corrupt, from another profile, or itself a KTL table."""
     path = Path(directory) / "table.bin"
     if not path.is_file():
-        raise UserError(f"experience {directory}: no table.bin there (train one first: "
-                        f"bipedq train --algo caq --terrain uphill --out {directory})")
+        # An experience is a run folder of the user's: a path, from the current folder.
+        folder = Path(directory)
+        there = ("no table.bin there" if folder.is_dir() else "no such folder, so no table.bin"
+                 + ("" if folder.is_absolute() else f" (a path is from the current folder, {Path.cwd()})"))
+        raise UserError(f"experience {directory}: {there}: an experience must be the folder of a "
+                        f"trained CAQ run (train one first: bipedq train --algo caq --terrain uphill "
+                        f"--out {directory})")
     from bipedq import tablefile
     try:
         table = tablefile.read_table_file(path)
@@ -132,7 +137,7 @@ class KTL:
     def greedy_is_fixed(self) -> bool:
         """With one experience every stage picks it, whatever KTL learns: the greedy policy is
         that experience's table, the same at every episode, so there is nothing for greedy
-        evaluations to choose between (trainer.train runs none)."""
+        evaluations to choose between (training.train runs none)."""
         return len(self.experiences) == 1
 
     def act(self, obs: dict, episode: int, rng: EpisodeDraws, greedy_only: bool = False) -> Decision:

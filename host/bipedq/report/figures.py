@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import Results, smooth
-from bipedq.learners.trainer import mean_steps_ceiling
+from bipedq.training import mean_steps_ceiling
 from bipedq_core import task
 
 from .runs import CAQ_EXPERIMENTS, RunData

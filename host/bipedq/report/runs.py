@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq.learners.trainer import RunConfig, read_checkpoint, read_eval_log, read_log, train
+from bipedq.training import RunConfig, read_checkpoint, read_eval_log, read_log, train
 from bipedq_core import task
 
 PAPER_EPISODES = task.PAPER_EPISODES
@@ -73,6 +73,14 @@ TABLE_RUNS = {**{n: t for n, (_, t) in CAQ_EXPERIMENTS.items()}, "seesaw_ktl": "
 
 def run_dir(runs: Path, name: str, seed: int) -> Path:
     return runs / name / f"seed{seed}"
+
+
+def untrained(schedule: Schedule, runs: Path) -> tuple[list[str], int]:
+    """(the runs the report is drawn from that have no table.bin in `runs` yet, as
+    NAME/seedK; how many runs it is drawn from): what `--no-train` cannot do without."""
+    names = [run_dir(Path(), n, s).as_posix() for s in range(schedule.seeds)
+             for n in list(CAQ_EXPERIMENTS) + list(SEESAW_RUNS)]
+    return [n for n in names if not (Path(runs) / n / "table.bin").is_file()], len(names)
 
 
 def plan(schedule: Schedule, runs: Path) -> tuple[list, list]:
@@ -404,16 +412,17 @@ def last_policy_steps(out: Path) -> tuple[float, float]:
     training at the run's last epsilon with CAQ's sampled bias). Separates what the policy
     knows from what its exploration costs. Walked once per checkpoint (the training job walks
     it, in the pool), kept in DIR/last_policy.json."""
-    from bipedq.learners import common, trainer
+    from bipedq.learners import common
+    from bipedq import training
     out = Path(out)
     ckpt = out / "checkpoint.npz"
     key = {"checkpoint_sha256": _sha256(ckpt), "episodes": LAST_POLICY_EPISODES}
     kept = _read_keyed(out / "last_policy.json", key)
     if kept is not None:
         return kept["greedy_steps"], kept["exploring_steps"]
-    meta, arrays = trainer.read_checkpoint(ckpt)
-    cfg = trainer.RunConfig(**meta["config"])
-    learner = trainer.make_learner(cfg)
+    meta, arrays = training.read_checkpoint(ckpt)
+    cfg = training.RunConfig(**meta["config"])
+    learner = training.make_learner(cfg)
     learner.load_arrays(arrays)
     env, after = common.make_env(cfg.terrain, cfg.reward_lambda), int(meta["episodes_done"])
     episodes = range(after, after + LAST_POLICY_EPISODES)

@@ -98,9 +98,11 @@ def training_figure(path: Path, curves: dict[str, np.ndarray]) -> None:
 
 def render(consts, best, traces, rows, rob, scratch, runs: Path, figures: Path, doc_dir: Path,
            firmware, wall_s: float, args) -> str:
-    from bipedq.learners.trainer import read_log
+    from bipedq.training import read_log
     rel = os.path.relpath(figures, doc_dir)
-    out = [f"_Written by `bipedq transfer` ({wall_s / 60:.1f} min on this machine); "
+    # The command as typed where it ran: `--doc docs/sim3d.md` updates the checkout's document.
+    command = "bipedq transfer" + (f" --doc {args.doc}" if getattr(args, "doc", None) else "")
+    out = [f"_Written by `{command}` ({wall_s / 60:.1f} min on this machine); "
            f"sim2d tables from `{_shown(runs)}/`._", ""]
 
     out += ["### The 16 constant paradigm actions", "",
@@ -144,13 +146,13 @@ def render(consts, best, traces, rows, rob, scratch, runs: Path, figures: Path, 
 
     if rob:
         out += ["### The robot family on both simulators", "",
-                f"Family-trained tables on {args.robots} held-out robots of the bioloid family "
+                f"Family-trained tables on {args.count} held-out robots of the {args.robots} family "
                 "(held-out seed 0), on each simulator, beside that simulator's best constant gait "
                 "of the nominal robot and of the family's selection robots.", ""]
         for (name, sim), r in rob.items():
             out.append(f"- **{name} on {sim}**:")
             out += [f"  - `{line.strip()}`" for line in r.lines()[1:]]
-        out += ["", "Command: `bipedq evaluate runs/NAME --robots bioloid --sim SIM`.", ""]
+        out += ["", f"Command: `bipedq evaluate runs/NAME --robots {args.robots} --sim SIM`.", ""]
 
     if scratch:
         curves = {}
@@ -171,7 +173,7 @@ def render(consts, best, traces, rows, rob, scratch, runs: Path, figures: Path, 
             name, _, sim = label.partition(" on ")
             d = (runs / name) if sim == "sim2d" else scratch[name]
             log = read_log(d / "log.csv")
-            from bipedq.learners.trainer import read_checkpoint
+            from bipedq.training import read_checkpoint
             meta = read_checkpoint(d / "checkpoint.npz")[0] if (d / "checkpoint.npz").exists() else {}
             out.append(f"| {label} | {len(steps)} | {np.mean(steps[-250:]):.1f} | "
                        f"{int(log['fallen'].sum())} | {meta.get('train_s', 0.0):.0f} s |")

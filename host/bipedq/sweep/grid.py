@@ -118,9 +118,12 @@ class _Reader:
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file, and expand it into its runs (in dependency order)."""
-    from bipedq.learners.trainer import ALGO_TERRAINS, HYPER_CLASSES
-    path = Path(path)
+    """Read and check a sweep file, and expand it into its runs (in dependency order). A bare
+    name is the package's configs/sweeps/NAME.toml, a path is read from the current folder
+    (bipedq.datafiles)."""
+    from bipedq import datafiles
+    from bipedq.training import ALGO_TERRAINS, HYPER_CLASSES
+    path = datafiles.sweep_file(path)
     r = _Reader(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -310,9 +313,11 @@ def build_config(run: TrainRun):
 def run_state(out: Path, run: TrainRun) -> tuple[bool, int, str | None]:
     """(complete, episodes done, problem) of a run in the sweep's --out: complete when its
     checkpoint has all its episodes and table.bin is there; a problem when the folder holds a
-    run trained with other settings (it is neither skipped nor touched)."""
-    from bipedq.learners.trainer import RunConfig, read_checkpoint
+    run trained with other settings, or is a file (it is neither skipped nor touched)."""
+    from bipedq.training import RunConfig, read_checkpoint
     folder = Path(out) / run.name
+    if folder.exists() and not folder.is_dir():
+        return False, 0, f"{folder} is a file, not a run folder: move it away or sweep into another --out"
     ckpt = folder / "checkpoint.npz"
     if not ckpt.exists():
         return False, 0, None

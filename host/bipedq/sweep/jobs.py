@@ -54,7 +54,7 @@ def _complete_lines(data: bytes) -> bytes:
 def _rows(path: Path) -> int:
     try:
         return max(0, path.read_bytes().count(b"\n") - 1)
-    except FileNotFoundError:
+    except OSError:     # not there yet, or its folder is a file: the training says so, not the watcher
         return 0
 
 
@@ -69,7 +69,7 @@ def watch_run(out: Path, progress):
     def mtime() -> int:
         try:
             return ckpt.stat().st_mtime_ns
-        except FileNotFoundError:
+        except OSError:     # as _rows: a watcher thread never raises (nothing would report it)
             return 0
 
     def loop() -> None:
@@ -83,7 +83,7 @@ def watch_run(out: Path, progress):
                     files = {f"{out.as_posix()}/checkpoint.npz": ckpt.read_bytes()}
                     logs = {f"{out.as_posix()}/{name}": _complete_lines((out / name).read_bytes())
                             for name in ("log.csv", "eval.csv")}
-                except FileNotFoundError:
+                except OSError:
                     continue
                 progress(n, {**logs, **files})      # logs first: the driver writes in this order
                 rows = n
