@@ -27,7 +27,7 @@ build: offline
 	flock .pio/build.lock $(PIO) run $(addprefix -e ,$(ENVS))
 
 size: build
-	$(PY) -m bipedq.benchmarks.firmware_size --sizes-only
+	$(PY) -m bipedq.experiments.benchmarks.firmware_size --sizes-only
 
 qemu-boot: build
 	cd $(ROOT) && $(PY) -m pytest -q hil_tests/test_qemu_boot.py

@@ -1,5 +1,5 @@
 """The cm530 image (firmware/.pio/build/cm530/firmware.bin, unmodified) on the emulated STM32F103RE
-of firmware/emu/cm530emu: it boots from the vector table at 0x08003000, answers HELLO on USART3,
+of cm530emu: it boots from the vector table at 0x08003000, answers HELLO on USART3,
 takes a table upload from the real host client (RobotLink over the in-process pyserial URL
 cm530emu://NAME), commits it to the emulated flash through the FPEC, and runs it after a reboot;
 power cut at FPEC operations of an upload leaves the old table or the new one complete; an erase
@@ -24,7 +24,7 @@ from cm530emu.board import FLASH_BASE  # noqa: E402
 from cm530emu.hostlink import QueueEndpoint  # noqa: E402
 from cm530emu.machine import RAM_BASE  # noqa: E402
 from cm530emu.paths import cm530_bin, cm530_elf  # noqa: E402
-from cm530emu.sweep import check_cut, flash_at_cut, sweep_points, table_in_force  # noqa: E402
+from bipedq_rigs.cm530_power_cuts import check_cut, flash_at_cut, sweep_points, table_in_force  # noqa: E402
 
 from bipedq_core import messages as M  # noqa: E402
 
@@ -33,7 +33,7 @@ pytestmark = pytest.mark.skipif(not IMAGE.is_file(), reason=f"{IMAGE} is not bui
 
 TABLE_AREA = 0x08060000
 # The power-cut sweep of make test: every FPEC operation of the upload would be ~10,800 boots
-# (python -m bipedq.benchmarks.cm530_emu --sweep-every 1 runs them all). Here: every erase, the first and last
+# (python -m bipedq.experiments.benchmarks.cm530_emu --sweep-every 1 runs them all). Here: every erase, the first and last
 # half-words of each page, the commit record's 12 half-words, and every 100th operation.
 SWEEP_STRIDE = 100
 
@@ -60,7 +60,7 @@ def _table(generation: int, tmp: Path) -> bytes:
     """Generation 1: the firmware_size benchmark's example table; generation 2: SE_short
     everywhere (a constant gait that walks), so the walk starts from the fixture's flash."""
     if generation == 1:
-        from bipedq.benchmarks.firmware_size import example_table
+        from bipedq.experiments.benchmarks.firmware_size import example_table
         return example_table(generation=1)
     from bipedq.learners.ktl import Experience
     from bipedq.training import export_table

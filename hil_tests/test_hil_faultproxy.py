@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from bipedq.faultproxy import FaultCounts, FaultProxy, FaultSpec, apply_faults
+from bipedq_rigs.faultproxy import FaultCounts, FaultProxy, FaultSpec, apply_faults
 from bipedq.hil import Pty
 
 

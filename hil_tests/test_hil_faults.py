@@ -15,7 +15,8 @@ import pytest
 from hil_support import random_table_bytes
 
 from bipedq_core.messages import TableReadSource
-from bipedq.hil import HilRig, wait_active
+from bipedq.hil import wait_active
+from bipedq_rigs.rig import FaultRig
 
 # (per-byte probability of each of the four faults, {board: (uploads, time limit per upload in
 # s or None, must every upload complete?)}). At 1% a full 141-byte chunk frame arrives intact
@@ -28,7 +29,7 @@ CASES = [
 ]
 
 
-def read_active(rig: HilRig, maybe_generation: int):
+def read_active(rig: FaultRig, maybe_generation: int):
     """The table in force, over a clean link; a commit that went through switches the table at
     the next control cycle, so give `maybe_generation` a moment to appear."""
     rig.set_faults()
@@ -38,7 +39,7 @@ def read_active(rig: HilRig, maybe_generation: int):
     return status, data
 
 
-def faulty_upload(rig: HilRig, p: float, table: bytes, time_limit_s: float | None) -> tuple[str, dict, float]:
+def faulty_upload(rig: FaultRig, p: float, table: bytes, time_limit_s: float | None) -> tuple[str, dict, float]:
     """rig.faulty_upload, and a failure must say where it stopped."""
     outcome, stats, seconds = rig.faulty_upload(p, table, time_limit_s)
     if outcome != "completed":
@@ -52,7 +53,7 @@ def test_uploads_through_a_faulty_link_complete_and_verify_or_fail_clearly(firmw
     uploads, time_limit_s, must_complete = plan[firmware]
     tables = {1: random_table_bytes(1)}
     results, figures = [], []
-    with HilRig(firmware, fault_seed=int(p * 1e4)) as rig:
+    with FaultRig(firmware, fault_seed=int(p * 1e4)) as rig:
         with rig.link() as link:
             clean_started = time.monotonic()
             link.upload_table(tables[1])

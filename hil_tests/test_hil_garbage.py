@@ -14,7 +14,7 @@ import pytest
 from hil_support import random_table_bytes
 
 from bipedq_core import messages as M
-from bipedq.hil import HilRig
+from bipedq_rigs.rig import FaultRig
 
 # Safety limits, not figures: a prompt answer takes about 0.4 ms native and 2-3 ms in QEMU (the
 # test prints it, and `bipedq bench protocol` measures the link); what must never happen is an
@@ -31,7 +31,7 @@ def bytes_waiting(fd: int) -> int:
 
 def test_ping_is_answered_promptly_after_garbage_on_the_link(firmware, capsys):
     garbage = random.Random(11).randbytes(GARBAGE_BYTES[firmware])
-    with HilRig(firmware) as rig, rig.link(timeout_s=1.0) as link:
+    with FaultRig(firmware) as rig, rig.link(timeout_s=1.0) as link:
         link.hello()
         before = link.ping().rx_errors
         t0 = time.monotonic()
@@ -56,7 +56,7 @@ def test_ping_is_answered_promptly_after_garbage_on_the_link(firmware, capsys):
     (112, M.Fault.FOOT_LEFT_SILENT),
 ])
 def test_a_silent_device_brings_safe_mode_and_a_fault_in_telemetry(firmware, device, fault):
-    with HilRig(firmware) as rig, rig.link(timeout_s=1.0) as link:
+    with FaultRig(firmware) as rig, rig.link(timeout_s=1.0) as link:
         link.upload_table(random_table_bytes(1))
         link.set_telemetry(1)
         link.set_mode(M.Mode.WALK)

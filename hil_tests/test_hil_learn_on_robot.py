@@ -21,7 +21,8 @@ import pytest
 
 from hil_support import require_firmware
 
-from bipedq.faultproxy import FaultSpec
+from bipedq_rigs.faultproxy import FaultSpec
+from bipedq_rigs.rig import FaultRig
 from bipedq.hil import HilRig, wait_active
 from bipedq import training
 from bipedq.link.client import RobotLink
@@ -54,7 +55,7 @@ def hil_train(kind: str, cfg: training.RunConfig, out: Path, init: Path, period_
     checkpoint every episode, no greedy evaluations), the --init table uploaded first (the
     firmware's fallback policy); returns the RobotEnv it trained on. wrap_env: an env wrapper."""
     envs: list[RobotEnv] = []
-    with HilRig(kind, terrain="flat", seed=cfg.seed, period_ms=period_ms) as rig, rig.link() as link:
+    with FaultRig(kind, terrain="flat", seed=cfg.seed, period_ms=period_ms) as rig, rig.link() as link:
         ack = link.upload_table((init / "table.bin").read_bytes())
         wait_active(link, ack.active_generation)
         if faults is not None:

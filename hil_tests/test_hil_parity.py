@@ -63,7 +63,7 @@ def test_hil_parity_holds_on_a_held_out_robot_of_the_family(trained_table):
     # table walks longest on, so the walk is more than a fall in the first gait cycle.
     require_firmware("native")
     from bipedq.evaluate import evaluate_table
-    from bipedq.learners.common import load_robot_family
+    from bipedq.envs import load_robot_family
     from bipedq.tablefile import read_table_file
     table = read_table_file(trained_table)
     robots = load_robot_family("bioloid").held_out(10)

@@ -24,7 +24,7 @@ import pytest
 from hil_support import random_table_bytes, require_firmware
 
 from bipedq_core.messages import TableReadSource
-from bipedq.hil import HilRig
+from bipedq_rigs.rig import FaultRig
 from bipedq.link import transfer
 
 # 50 cuts of each: the native build and the QEMU image (whose uploads take about 2 s through
@@ -79,11 +79,11 @@ class CutPoint:
         raise PowerCut
 
 
-def upload_in_background(rig: HilRig, data: bytes, cut: CutPoint) -> threading.Thread:
+def upload_in_background(rig: FaultRig, data: bytes, cut: CutPoint) -> threading.Thread:
     def run():
         try:
             with rig.link() as link:
-                transfer.TableTransfer(link.session).upload(data, progress=cut.progress, on_stage=cut.on_stage)
+                transfer.TableTransfer(link.channel).upload(data, progress=cut.progress, on_stage=cut.on_stage)
             if cut.stage == "committed":
                 cut.reached()  # the commit's ack has been read: the power goes out now
         except PowerCut:
@@ -107,7 +107,7 @@ def test_random_power_cuts_during_uploads_leave_old_or_new_table(kind, capsys):
     outcomes = {"previous kept": 0, "new complete": 0}
     by_stage: Counter[tuple[str, str]] = Counter()
     full_reads = 0
-    with HilRig(kind) as rig:
+    with FaultRig(kind) as rig:
         t0 = time.monotonic()
         with rig.link() as link:
             link.upload_table(tables[1])

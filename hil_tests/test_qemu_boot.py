@@ -13,7 +13,7 @@ import zlib
 import pytest
 
 from bipedq import paths
-from bipedq.benchmarks.firmware_size import QEMU_RAM_BYTES, QemuBoard, example_table, measure_stack_in_qemu
+from bipedq.experiments.benchmarks.firmware_size import QEMU_RAM_BYTES, QemuBoard, example_table, measure_stack_in_qemu
 from bipedq_core import messages as M
 from bipedq_core import profile as P
 

@@ -1,6 +1,6 @@
 """Write the shared vectors in protocol/vectors/*.json, read by the C tests and pytest.
 
-Values come from the Python implementations (bipedq.link.framing, bipedq_core.chain) and, where an
+Values come from the Python implementations (bipedq_core.framing, bipedq_core.chain) and, where an
 outside reference exists, are checked against it here before being written: COBS against the
 PyPI `cobs` package, CRCs against binascii/zlib and the catalogue check values. Every error
 vector's expected result is written by hand below and asserted against the Python Framer, so
@@ -17,12 +17,11 @@ import zlib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "host"))
 
 from bipedq_core import chain  # noqa: E402
 from bipedq_core import messages as M  # noqa: E402
 from bipedq_core import profile as P  # noqa: E402
-from bipedq.link import framing as F  # noqa: E402
+from bipedq_core import framing as F  # noqa: E402
 
 VECTORS = ROOT / "protocol" / "vectors"
 CHECK_INPUT = b"123456789"

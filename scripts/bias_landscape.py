@@ -1,9 +1,8 @@
 #!/usr/bin/env python3
 """How a flat table's greedy walk answers a trim: one bias added to every bias mean Bm of the
 table (clipped to CAQ's +-bm_limit_cdeg), the shift that moves one paradigm action a share of
-the way toward another's element angles (bipedq.robustness.blend_bias), walked once on sim3d's
-nominal robot or a held-out sim2d family robot (docs/learning_on_robot.md, "sim3d's robot,
-from the tables that walk it").
+the way toward another's element angles (bipedq.training.priors.blend_bias), walked once on sim3d's
+nominal robot or a held-out sim2d family robot (docs/experiments/fine-tuning-on-sim3d.md).
 
 It asks whether a bias that walks the robot lies within what CAQ's bias may hold, and how
 smoothly the walk changes with it: what on-robot fine-tuning of the bias has to climb.
@@ -18,9 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq import robustness as R
+from bipedq.training import priors
 from bipedq.evaluate import constant_policy, walk
 from bipedq.learners import common
+from bipedq import envs
+from bipedq.training import episode_loop
 from bipedq import training
 from bipedq.learners.caq import CAQConfig
 from bipedq_core import profile as P
@@ -49,8 +50,8 @@ def main() -> int:
     ap.add_argument("--phases", type=int, default=300)
     args = ap.parse_args()
     sim = "sim3d" if args.sim3d else "sim2d"
-    robot = None if args.sim3d else common.load_robot_family("bioloid").held_out(args.robot + 1, 0)[args.robot]
-    env = common.make_env("flat", sim=sim)
+    robot = None if args.sim3d else envs.load_robot_family("bioloid").held_out(args.robot + 1, 0)[args.robot]
+    env = envs.make_env("flat", sim=sim)
     learner = run_learner(args.run) if args.run else None
     limit = learner.config.bm_limit_cdeg if learner else CAQConfig.bm_limit_cdeg
     untrimmed = learner.bias_mean_cdeg.copy() if learner else None
@@ -62,7 +63,7 @@ def main() -> int:
                      args.phases, robot=robot)
         else:
             np.clip(untrimmed + trim, -limit, limit, out=learner.bias_mean_cdeg)
-            r = common.evaluate_greedy(env, learner, 0, 0, args.phases, robot=robot)
+            r = episode_loop.evaluate_greedy(env, learner, 0, 0, args.phases, robot=robot)
         return f"{r.steps:3d} phases {r.distance_m:6.2f} m"
 
     print(f"{args.run or P.ACTIONS_NAMES[args.constant]} on {'sim3d' if args.sim3d else f'held-out robot {args.robot}'}")
@@ -71,7 +72,7 @@ def main() -> int:
         if toward == args.from_action:
             continue
         for share in args.shares:
-            trim = np.clip(R.blend_bias(args.from_action, toward, share), -limit, limit)
+            trim = np.clip(priors.blend_bias(args.from_action, toward, share), -limit, limit)
             print(f"  toward {P.ACTIONS_NAMES[toward]:9s} {share:4.2f}  trim {trim.astype(int).tolist()}: "
                   f"{walked(trim)}", flush=True)
     return 0

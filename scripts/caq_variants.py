@@ -1,4 +1,4 @@
-"""The CAQ experiments of docs/learners.md ("Where CAQ loses to DAQ"), reproducible.
+"""The CAQ experiments of docs/experiments/where-caq-loses-to-daq.md, reproducible.
 
   .venv/bin/python scripts/caq_variants.py train VARIANT --seed S --episodes N --out DIR
   .venv/bin/python scripts/caq_variants.py bias-sweep DIR        # a trained flat table.bin
@@ -22,7 +22,8 @@ import numpy as np
 
 from bipedq_core import profile as P
 from bipedq_core import task
-from bipedq.learners import caq, common
+from bipedq.learners import caq
+from bipedq import envs
 from bipedq import training
 from bipedq.learners.common import ELEMENTS, Decision, choose
 
@@ -41,8 +42,8 @@ class AlongActionCAQ(caq.CAQ):
             return super().act(obs, episode, rng, True)
         phase, state = int(obs["phase"]), int(obs["state"])
         a, explored = choose(self.q[phase - 1, state], episode, self.config.decay_T, rng)
-        bias = self.bias_mean_cdeg[phase - 1, a] + rng.normal_elements()[0] * \
-            self._spread_cdeg[phase - 1][a] * DIRECTIONS[a]
+        spread_cdeg = 100.0 * math.sqrt(self.bias_var_deg2[phase - 1, a, 0])   # Bv is deg^2
+        bias = self.bias_mean_cdeg[phase - 1, a] + rng.normal_elements()[0] * spread_cdeg * DIRECTIONS[a]
         largest_cdeg = np.abs(bias).max()
         if largest_cdeg > self.config.bm_limit_cdeg:
             bias *= self.config.bm_limit_cdeg / largest_cdeg
@@ -94,16 +95,18 @@ def train_variant(variant: str, seed: int, episodes: int, out: Path) -> tuple[fl
     return float(steps[:tenth].mean()), float(steps[-tenth:].mean())
 
 
-def walk_with_bias(table, env, extra_bias, noise_cdeg: float, episodes: int) -> tuple[float, float, float]:
-    """Mean (steps, distance m, reward per phase) of the table's greedy walk with a constant
-    extra bias and Gaussian noise (cdeg, per element) on top of its bias mean."""
+def walk_with_bias(table, env, extra_bias, noise_cdeg: float, episodes: int,
+                   max_steps: int = task.EPISODE_STEPS["flat"]) -> tuple[float, float, float]:
+    """Mean (steps, distance m, reward per phase) of the table's greedy walk (up to max_steps
+    phases) with a constant extra bias and Gaussian noise (cdeg, per element) on top of its
+    bias mean."""
     from bipedq.evaluate import greedy_env_action
     out = []
     for k in range(episodes):
         rng = np.random.default_rng(k)
         obs, info = env.reset(seed=1000 + k)
         steps, total = 0, 0.0
-        while steps < task.EPISODE_STEPS["flat"]:
+        while steps < max_steps:
             _, action = greedy_env_action(table, obs)
             bias = action["bias_cdeg"] + extra_bias + noise_cdeg * rng.standard_normal(ELEMENTS)
             action["bias_cdeg"] = np.clip(bias, -300, 300)
@@ -115,18 +118,19 @@ def walk_with_bias(table, env, extra_bias, noise_cdeg: float, episodes: int) -> 
     return tuple(np.mean(out, axis=0))
 
 
-def bias_sweep(directory: Path) -> None:
+def bias_sweep(directory: Path, max_steps: int = task.EPISODE_STEPS["flat"]) -> None:
     from bipedq.evaluate import load_table
-    table, env = load_table(directory), common.make_env("flat")
+    table, env = load_table(directory), envs.make_env("flat")
     print("constant bias on one element (3 episodes each): steps, distance m, reward per phase")
     for e, name in enumerate(P.ELEMENTS_NAMES):
         for cdeg in (-200, -100, 100, 200):
             extra = np.zeros(ELEMENTS)
             extra[e] = cdeg
-            print(f"  {name:10} {cdeg:+5d} cdeg: %4.0f  %.2f  %.3f" % walk_with_bias(table, env, extra, 0.0, 3))
+            print(f"  {name:10} {cdeg:+5d} cdeg: %4.0f  %.2f  %.3f" % walk_with_bias(table, env, extra, 0.0, 3, max_steps))
     print("Gaussian noise on all seven elements (6 episodes each)")
     for noise in (0, 10, 20, 30, 50, 70, 100, 150):
-        print(f"  spread {noise:3d} cdeg: %4.0f  %.2f  %.3f" % walk_with_bias(table, env, np.zeros(ELEMENTS), noise, 6))
+        print(f"  spread {noise:3d} cdeg: %4.0f  %.2f  %.3f" % walk_with_bias(table, env, np.zeros(ELEMENTS), noise, 6,
+                                                                           max_steps))
 
 
 def main(argv=None) -> int:
@@ -139,13 +143,15 @@ def main(argv=None) -> int:
     t.add_argument("--out", type=Path, required=True)
     s = sub.add_parser("bias-sweep", help="walk a trained flat table with constant biases and noise")
     s.add_argument("dir", type=Path)
+    s.add_argument("--max-steps", type=int, default=task.EPISODE_STEPS["flat"],
+                   help="phases per walk (default: the flat episode's)")
     args = ap.parse_args(argv)
     if args.cmd == "train":
         first, last = train_variant(args.variant, args.seed, args.episodes, args.out)
         print(f"{args.variant} seed {args.seed}, {args.episodes} episodes: mean steps, first tenth "
               f"{first:.0f}, last tenth {last:.0f}")
     else:
-        bias_sweep(args.dir)
+        bias_sweep(args.dir, args.max_steps)
     return 0
 
 

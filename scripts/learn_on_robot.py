@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Issue 14 §3: fine-tuning on the robot, through the real firmware, from the simulator's table.
+"""Fine-tuning on the robot, through the real firmware, from the simulator's table
+(docs/learning_on_robot.md; the runs: docs/experiments/learning-on-the-robot.md).
 
 For each robot (held-out sim2d family robots, sim3d's nominal robot) and each learner (DAQ,
 CAQ): the firmware walks the virtual robot in host-driven mode, the host fine-tunes from the
@@ -28,7 +29,7 @@ MAX_STEPS = 300
 # EPISODE_START.wait_ms is a u8 (protocol/messages.toml): 255 ms at most. The virtual robot is
 # lock-stepped (a held phase start sends no SYNC_WRITE, so the model does not move while the
 # firmware waits): a long wait costs wall time only, never the walk. 250 ms leaves room for a
-# loaded host (docs/learning_on_robot.md, "Through the firmware in QEMU").
+# loaded host (docs/experiments/on-robot-qemu-and-the-wait.md).
 DEFAULT_WAIT_MS = 250
 
 
@@ -161,7 +162,7 @@ def main() -> int:
     args = ap.parse_args()
     if not 1 <= args.wait_ms <= 255:
         ap.error("--wait-ms must be within 1..255 (EPISODE_START.wait_ms is a u8; 0 would mean the 20 ms default)")
-    from bipedq.learners.common import load_robot_family
+    from bipedq.envs import load_robot_family
     family = load_robot_family("bioloid")
     held_out = family.held_out(max(args.robots, default=0) + 1, args.held_out_seed)
     targets = [(f"bioloid held-out {i}", held_out[i], "sim2d") for i in args.robots]

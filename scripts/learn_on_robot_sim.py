@@ -3,7 +3,7 @@
 robots: the host-driven walk through the firmware is sim2d's episode step for step
 (hil_tests/test_hil_learn_on_robot.py), so this measures the same learning, faster. With
 --sim3d the robot is sim3d's nominal one instead (the firmware's run of it gave the same
-log.csv and learned arrays, docs/learning_on_robot.md). table.bin is the last policy, as on a
+log.csv and learned arrays, docs/experiments/fine-tuning-on-sim3d.md). table.bin is the last policy, as on a
 robot, where no greedy evaluation comes free.
 
     .venv/bin/python scripts/learn_on_robot_sim.py --robots 10 --episodes 50 --out /tmp/lor_sim
@@ -32,11 +32,11 @@ def main() -> int:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     from bipedq.evaluate import evaluate_table
-    from bipedq.learners import common
+    from bipedq import envs
     from bipedq import training
     from bipedq.robot_train import init_settings
     from bipedq.tablefile import read_table_file
-    robots = [None] if args.sim3d else common.load_robot_family("bioloid").held_out(args.robots, 0)
+    robots = [None] if args.sim3d else envs.load_robot_family("bioloid").held_out(args.robots, 0)
     sim = "sim3d" if args.sim3d else "sim2d"
     overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
     results = []
@@ -71,8 +71,8 @@ def main() -> int:
 
 def _one_robot_env(terrain, reward_lambda, robot, sim="sim2d"):
     if sim == "sim3d":
-        from bipedq.learners import common
-        return common.make_env(terrain, reward_lambda, sim="sim3d")
+        from bipedq import envs
+        return envs.make_env(terrain, reward_lambda, sim="sim3d")
     import sim2d
     return sim2d.BioloidEnv(terrain=terrain, reward_lambda=reward_lambda, robot=robot)
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """An open-loop gait with one paradigm action per gait phase, chosen on selection robots of a
-family and judged on held-out ones beside the best constant gait (docs/learners.md, "One
-action per phase: a gait prior for DAQ").
+family and judged on held-out ones beside the best constant gait
+(docs/experiments/one-action-per-phase.md).
 
 A DAQ table can only hold paradigm actions: the best gait it can start from is a choice of
 one action per (phase, state). This searches the simplest such gait, one action per phase
@@ -19,54 +19,19 @@ import argparse
 import time
 
 
-def judge(actions, env, robots, order, steps, bar_falls=None, terrain="flat"):
-    """(full, mean distance m, robots walked, the robots it did not do the task on) of the
-    per-phase gait on `robots` in `order` (full as bipedq.robustness.Walks counts it: the whole
-    episode, on the seesaw the board crossed); stops once it has failed more than bar_falls
-    times (then the figures are of the robots walked)."""
-    import numpy as np
-
-    from bipedq.evaluate import phase_gait_policy, walk
-    from bipedq.robustness import Walks
-    from bipedq_core import task
-    policy = phase_gait_policy(actions)
-    walks, failed = Walks("", steps, crossing=task.crossing_task(terrain)), []
-    for k in order:
-        full = walks.full
-        walks.add(walk(policy, env, terrain, 0, steps, robot=robots[k]))
-        if walks.full == full:
-            failed.append(k)
-            if bar_falls is not None and len(failed) > bar_falls:
-                break
-    return walks.full, float(np.mean(walks.distance_m)), walks.count, failed
+def judge(actions, env, robots, order, steps, bar_falls=None, terrain="flat", episodes=None):
+    """bipedq.robustness.judge_phase_gait (the search's judgement of one per-phase gait)."""
+    from bipedq.robustness import judge_phase_gait
+    return judge_phase_gait(actions, env, robots, order, steps, bar_falls, terrain, episodes)
 
 
 def search(env, robots, start: tuple[int, ...], actions, steps: int, passes: int = 1, echo=print,
-           progress=lambda xs, desc: xs, terrain: str = "flat"):
-    """Coordinate descent over the 7 phases' actions from `start`: ((actions per phase),
-    (full walks, mean distance m) on `robots`)."""
-    order = list(range(len(robots)))
-    best = tuple(start)
-    full, mean_m, _, falls = judge(best, env, robots, order, steps, terrain=terrain)
-    echo(f"start {best}: {full}/{len(robots)} robots full, {mean_m:.3f} m")
-    best_key = (full, mean_m)
-    for p in range(passes):
-        changed = False
-        for phase in range(7):
-            for a in progress(actions, f"pass {p + 1} phase {phase + 1}"):
-                if a == best[phase]:
-                    continue
-                cand = best[:phase] + (a,) + best[phase + 1:]
-                # walk first the robots that made the best fall, then the rest
-                first = falls + [k for k in order if k not in falls]
-                f, m, walked, cfalls = judge(cand, env, robots, first, steps, bar_falls=len(falls),
-                                             terrain=terrain)
-                if walked == len(robots) and (f, m) > best_key:
-                    best, best_key, falls, changed = cand, (f, m), cfalls, True
-                    echo(f"  phase {phase + 1} -> action {a}: {f}/{len(robots)} full, {m:.3f} m")
-        if not changed:
-            break
-    return best, best_key
+           progress=lambda xs, desc: xs, terrain: str = "flat", episodes=None, stats=None):
+    """bipedq.robustness.phase_gait_search: coordinate descent over the 7 phases' actions from
+    `start`: ((actions per phase), (full walks, mean distance m) on `robots`). The library's
+    best_phase_gait is this search, one pass from the best constant, as bipedq evaluate runs it."""
+    from bipedq.robustness import phase_gait_search
+    return phase_gait_search(env, robots, start, actions, steps, passes, echo, progress, terrain, episodes, stats)
 
 
 def main() -> int:
@@ -84,22 +49,23 @@ def main() -> int:
 
     from tqdm import tqdm
 
-    from bipedq.learners import common
+    from bipedq import envs
     from bipedq_core import profile as P
 
     from bipedq.robustness import best_family_constant
-    family = common.load_robot_family(args.family)
-    env = common.make_env(args.terrain)
-    steps = common.EPISODE_STEPS[args.terrain]
+    family = envs.load_robot_family(args.family)
+    env = envs.make_env(args.terrain)
+    steps = envs.EPISODE_STEPS[args.terrain]
     if args.start is None:
         args.start = best_family_constant(args.terrain, family, steps)
     name = lambda acts: " ".join(P.ACTIONS_NAMES[a] for a in acts)  # noqa: E731
     selection = family.selection(args.selection)
     t0 = time.time()
     bar = lambda xs, desc: tqdm(xs, desc=desc, leave=False)  # noqa: E731
+    stats = {"walks": 0}
     best, best_key = search(env, selection, (args.start,) * 7, args.actions, steps, args.passes,
-                            echo=tqdm.write, progress=bar, terrain=args.terrain)
-    print(f"chosen on {len(selection)} selection robots ({time.time() - t0:.0f} s): {name(best)}, "
+                            echo=tqdm.write, progress=bar, terrain=args.terrain, stats=stats)
+    print(f"chosen on {len(selection)} selection robots ({time.time() - t0:.0f} s, {stats['walks']} walks): {name(best)}, "
           f"{best_key[0]} full, {best_key[1]:.3f} m; as actions: {','.join(map(str, best))}")
 
     from bipedq.evaluate import phase_gait_policy

@@ -1,17 +1,17 @@
 """Why DAQ's greedy table gets worse the longer it trains over the bioloid family, and what a
 prior margin does about it (configs/flat_daq_family.toml: alpha 0.1, a gait prior at -2.6; the
-prior is --prior, default 14 = SE_short, the config's value now and when this was measured; the
-run's margin is --margin alone, whatever the config's prior_margin, so step 1 is the paper's
-argmax: `DAQConfig.prior_margin`, which the config has set to 0.3 since the eighth session).
+prior is --prior, default 14 = SE_short, the config's; the run's margin is --margin alone,
+whatever the config's prior_margin (0.3), so step 1 is the paper's argmax: DAQConfig.prior_margin).
+Its figures (seed 0, prior 14, robot-seed 1) are in docs/experiments/prior-margin.md.
 
-What it measures, for one seed (default 0), on 50 robots of the family's held-out stream with
-robot-seed 1 (a diagnosis set: `bipedq evaluate`'s held-out set is robot-seed 0, left for
-judging fixes; training never draws from either):
+What it measures, for one seed (default 0), on --robots (default 50) robots of the family's
+held-out stream with robot-seed 1 (a diagnosis set: `bipedq evaluate`'s held-out set is
+robot-seed 0, left for judging fixes; training never draws from either):
 
 1. DAQ trained exactly as `bipedq train --config configs/flat_daq_family.toml` trains it (the
    same env seeds and random streams; decay_T 300 whatever --episodes, so the first N episodes
-   of the 2500-episode schedule), keeping the Q table every 100 episodes;
-2. the greedy policy of some of those tables walked on the 50 robots, beside SE_short held
+   of the 2500-episode schedule), keeping the Q table every --snap-every (100) episodes;
+2. the greedy policy of some of those tables walked on those robots, beside SE_short held
    constant (the prior), and how many visited (phase, state) rows' greedy action left the prior;
 3. each of the most visited changed rows added alone to the prior policy ("does this change
    hurt?"), with the Monte Carlo discounted return-to-go G_t (gamma 0.9, Eq. 9 reward with
@@ -24,31 +24,26 @@ judging fixes; training never draws from either):
    bootstrap of Eq. 5, and in the table) stays the prior unless another action's Q exceeds the
    prior's by more than M; its greedy policy walked on the same robots.
 
-Measured (seed 0, prior 14, robot-seed 1): SE_short constant 48/50 robots, 2.24 m; the learned
-table 41/50 at episode 250, 36/50 at 400, 29/50 at 800, 20/50 at 1000, 16/50 (1.47 m) at 2500
-(55 changed rows carrying 57% of the visits). Single changed rows cost 0-3 robots each and
-lower G_t (prior -1.26, learned table -2.22; a one-off deviation at the most visited changed
-row -0.20 +- 0.08), yet Q ranks them 0.2-0.3 above the prior. Margin 0.3: 50/50, 2.32 m at
-800, but 42/50 at 2500: it slows the decay, it does not stop it; margin 0.1 does nothing
-(28/50 at 800). Time on a busy 2-core machine: about 2.5 min per 800-episode training run,
-about 0.5 min per greedy evaluation of 50 robots; the default (both runs, steps 1-5) about 12
-min.
-
     .venv/bin/python scripts/training_decay.py [--episodes 800] [--seed 0] [--prior 14]
-        [--margin 0.3] [--skip-margin] [--rows 4]
+        [--margin 0.3] [--skip-margin] [--rows 4] [--robots 50] [--snap-every 100]
 """
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
 from bipedq.learners import common
+from bipedq.training import episode_loop
+from bipedq import envs
 from bipedq.learners.daq import DAQ, with_prior_margin
 from bipedq.training import HYPER_CLASSES, RunConfig, load_config_file
+from bipedq_core.task import EPISODE_STEPS
 
-CONFIG = "configs/flat_daq_family.toml"
+CONFIG = "configs/flat_daq_family.toml"      # in the checkout, wherever the script is run from
+CHECKOUT = Path(__file__).resolve().parents[1]
 GAMMA_MC, LAMBDA_MC = 0.9, 0.1
 
 
@@ -66,21 +61,21 @@ class CountingDAQ(DAQ):
 
 def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every: int = 100):
     """{episode: greedy table [7, 82] of actions}, {episode: Q}, {episode: visits}."""
-    data = load_config_file(CONFIG)
+    data = load_config_file(CHECKOUT / CONFIG)
     hyper = dict(data.pop("hyper", {}))
     data.update(episodes=episodes, seed=seed)
     hyper["prior_action"] = prior_action
-    hyper["prior_margin"] = margin      # 0: the paper's argmax (the config says 0.3 since 8th session)
+    hyper["prior_margin"] = margin      # 0: the paper's argmax (the config says 0.3)
     cfg = RunConfig(**data, hyper=hyper).validate()
     config = HYPER_CLASSES[cfg.algo](**cfg.hyper)
     learner = CountingDAQ(config)
     prior = int(config.prior_action)
     visits = learner.visits
-    env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
+    env = envs.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots)
     tables, qs, vs, steps = {}, {}, {}, []
     t0 = time.time()
     for e in range(episodes):
-        steps.append(common.run_episode(env, learner, e, cfg.seed, cfg.steps_per_episode).steps)
+        steps.append(episode_loop.run_episode(env, learner, e, cfg.seed, cfg.steps_per_episode).steps)
         if (e + 1) % snap_every == 0:
             q = with_prior_margin(learner.q, config)
             tables[e + 1], qs[e + 1], vs[e + 1] = q.argmax(-1), learner.q.copy(), visits.copy()
@@ -89,15 +84,15 @@ def train(episodes: int, seed: int, margin: float, prior_action: int, snap_every
     return prior, tables, qs, vs
 
 
-def walks(table, robots, env):
+def walks(table, robots, env, max_steps: int = EPISODE_STEPS["flat"]):
     """(full, mean steps, mean distance, falls, mean non-fall reward, mean G_t) of a table
-    [7, 82] of actions walked greedily on `robots`."""
+    [7, 82] of actions walked greedily on `robots`, max_steps phases (the flat episode)."""
     zero = np.zeros(common.ELEMENTS)
     full, steps, dist, falls, rew, G_all = 0, [], [], 0, [], []
     for robot in robots:
-        obs, _ = common.reset(env, 0, robot)
+        obs, _ = envs.reset(env, 0, robot)
         rs, fallen = [], False
-        for _ in range(300):
+        for _ in range(max_steps):
             a = int(table[int(obs["phase"]) - 1, int(obs["state"])])
             obs, r, term, _, info = env.step({"action": a, "bias_cdeg": zero})
             rs.append(r)
@@ -106,7 +101,7 @@ def walks(table, robots, env):
                 break
         steps.append(len(rs))
         dist.append(info["distance_m"])
-        full += len(rs) >= 300
+        full += len(rs) >= max_steps
         falls += fallen
         rew.extend(rs[:-1] if fallen else rs)
         acc, G = 0.0, []
@@ -130,15 +125,20 @@ def main() -> None:
     ap.add_argument("--margin", type=float, default=0.3)
     ap.add_argument("--skip-margin", action="store_true")
     ap.add_argument("--rows", type=int, default=4, help="changed rows to add one at a time")
+    ap.add_argument("--robots", type=int, default=50, help="diagnosis robots (held-out stream, robot-seed 1)")
+    ap.add_argument("--snap-every", type=int, default=100, metavar="N",
+                    help="keep the Q table every N episodes (at most --episodes)")
     args = ap.parse_args()
-    family = common.load_robot_family("bioloid")
-    robots = family.held_out(50, 1)
-    env = common.make_env("flat", LAMBDA_MC)
+    if not 1 <= args.snap_every <= args.episodes:
+        ap.error(f"--snap-every must be within 1..--episodes ({args.episodes}), got {args.snap_every}")
+    family = envs.load_robot_family("bioloid")
+    robots = family.held_out(args.robots, 1)
+    env = envs.make_env("flat", LAMBDA_MC)
     n = len(robots)
 
     print(f"1. DAQ, {CONFIG} with prior_action {args.prior}, seed {args.seed}, {args.episodes} "
           "episodes (decay_T 300)")
-    prior, tables, qs, vs = train(args.episodes, args.seed, 0.0, args.prior)
+    prior, tables, qs, vs = train(args.episodes, args.seed, 0.0, args.prior, args.snap_every)
     base = np.full((common.PHASES, common.STATES), prior)
     print(f"2. greedy tables on {n} held-out robots (robot-seed 1), beside the prior held constant")
     print(line(f"constant {prior} (the prior)", walks(base, robots, env), n))
@@ -172,7 +172,7 @@ def main() -> None:
 
     if not args.skip_margin:
         print(f"5. the same run with a prior margin of {args.margin}")
-        _, mt, _, mv = train(args.episodes, args.seed, args.margin, args.prior)
+        _, mt, _, mv = train(args.episodes, args.seed, args.margin, args.prior, args.snap_every)
         for e in sorted({mid, last}):
             changed = int(((mt[e] != prior) & (mv[e].sum(-1) > 0)).sum())
             print(line(f"margin {args.margin}, episode {e} ({changed} changed)", walks(mt[e], robots, env), n))

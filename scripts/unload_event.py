@@ -1,15 +1,15 @@
-"""What is the one-cycle 'fall' of the start transient? (issue 11, measurement only)
+"""What are the 'falls' of a constant gait on the robot family: a robot on the floor, or one
+control cycle in which both soles read under the fall rule's min_support_load (2 N), after
+which the robot walks on upright? (measurement only: docs/experiments/both-planes-foot-loads.md)
 
-On the bioloid family's held-out robots a constant gait (SE_short) 'fell' on about 20 of 50
-while the foot boards read a foot's load from the lateral plane alone (3 of 50 since they read
-both planes' mean), and most of those falls were ONE 10 ms control cycle in which both soles
-read under the fall rule's min_support_load (2 N), after which the robot walks on upright
-(docs/learners.md, 'What a table can see'). This script looks at that cycle and at what in
-sim2d causes it. Each setting below is a parameter of the model: a sim2d.PhysicsSettings the
-env builds its models with, or a RobotParams field. Nothing in sim2d is patched.
+This script looks at the cycles on which the rule fires and at what in sim2d causes them. Each
+setting below is a parameter of the model: a sim2d.PhysicsSettings the env builds its models
+with, or a RobotParams field. Nothing in sim2d is patched: the walk with the rule ignored runs
+the env's model cycle by cycle (sim2d.model.control_cycle) with the goals the env sends
+(sim2d.gait.GaitTable.goals).
 
     nice .venv/bin/python scripts/unload_event.py --events            # which robots, which cycle
-    nice .venv/bin/python scripts/unload_event.py --trace 13           # one robot's event, step by step
+    nice .venv/bin/python scripts/unload_event.py --trace 13           # one robot's event, cycle by cycle
     nice .venv/bin/python scripts/unload_event.py --trace 13 --setting substeps_2
     nice .venv/bin/python scripts/unload_event.py --settings          # falls of 50 per model setting
     nice .venv/bin/python scripts/unload_event.py --settings --only base substeps_2
@@ -18,16 +18,17 @@ env builds its models with, or a RobotParams field. Nothing in sim2d is patched.
 
 --events walks ACTION on the held-out robots with the fall rule ignored and lists, per robot
 that 'falls', the cycles on which the rule fires and, on the first, both planes' sole contact
-loads and centre-of-mass accelerations. --trace ROBOT prints, for the cycles around
-the first one, per physics step: each plane's (sagittal, lateral) contact normal force per
-sole and on the torso (pymunk arbiters' total_impulse / dt: pymunk's API; the floor's side of a
-contact through sim2d.pymunk_batch, as its segments have no pymunk Shape), each
-sole's lowest point and vertical velocity, the plane's centre-of-mass vertical velocity and
-acceleration, the torso pitch, the support leg's length change handed to the lateral plane,
-and the foot boards' readings (a foot's load is the mean of both planes' contact loads; the
-lateral plane gives the -x/+x split, the sagittal plane the toe/heel split). --settings counts
-how many of the held-out robots fall (the firmware's rule, one cycle) under each setting, and
-whether the nominal robot walks.
+loads and centre-of-mass accelerations. --trace ROBOT prints, for the cycles around the first
+one, at the end of each control cycle (its last physics step): each plane's (sagittal,
+lateral) contact normal force per sole and on the torso (pymunk arbiters' total_impulse / dt:
+pymunk's API; the floor's side of a contact through sim2d.pymunk_batch, as its segments have
+no pymunk Shape), each sole's lowest point and vertical velocity, the plane's centre-of-mass
+vertical velocity and acceleration, the torso pitch and roll, the sagittal legs' length change
+over the cycle (what the lateral plane's legs follow), and the foot boards' readings (a foot's
+load is the mean of both planes' contact loads; the lateral plane gives the -x/+x split, the
+sagittal plane the toe/heel split). --settings counts how many of the held-out robots fall
+(the firmware's rule, one cycle) under each setting, and whether the nominal robot walks.
+--max-steps caps the phases of every walk (default: the flat episode's).
 --sim3d walks constant actions (rule ignored, up to a 35 deg torso) on sim3d's nominal robot
 (and --sim3d-robots held-out ones) and reports the smallest sum of both soles' pad forces
 (MuJoCo's touch sensors at the period's last physics step) on any cycle, and how many cycles
@@ -88,20 +89,25 @@ def loads_N(registers) -> tuple[float, float]:
 
 
 def walk_ignoring_rule(env, action, robot, max_steps, on_cycle=None):
-    """Walk `action` (zero bias) with the fall rule ignored; stop at a tilted torso (35 deg).
-    Returns (cycle numbers the rule fires on, phases walked, distance m, phase of first fire)."""
+    """Walk `action` (zero bias) with the fall rule ignored: from env.reset, each phase's goals
+    (env.gait.goals) for its control cycles (env.gait.cycle), the env's clock ticked after
+    each, as env.step walks them but on past the rule; stop at a tilted torso (35 deg), or when
+    on_cycle(cycle, phase walked, registers) returns True. Returns (cycle numbers the rule
+    fires on, phases walked, distance m, phase of first fire)."""
     env.reset(seed=0, options=None if robot is None else {"robot": robot})
     tilt = P.STATE_FALL_TILT_CDEG / 100
     fired, first_phase, cycle = [], None, 0
     for step in range(max_steps):
         phase = env.clock.phase
-        goals = env._goals(phase, action, NO_BIAS)
-        for _ in range(env.gait.phase_cycles[phase - 1]):
+        _, phase_cycles, _ = env.gait.cycle(step)
+        env.clock.phase_cycles = phase_cycles
+        goals = env.gait.goals(step, phase, action)
+        for _ in range(phase_cycles[phase - 1]):
             registers = M.control_cycle(env.model, goals)
             env.clock.tick()
             cycle += 1
-            if on_cycle is not None:
-                on_cycle(cycle, step + 1, registers)
+            if on_cycle is not None and on_cycle(cycle, step + 1, registers):
+                return fired, step + 1, env.model.distance_m, first_phase
             if fallen_by_registers(*registers):
                 fired.append(cycle)
                 first_phase = step + 1 if first_phase is None else first_phase
@@ -165,7 +171,7 @@ def events(action, count, seed, family, max_steps, physics=PhysicsSettings(), ro
           f"has no contact at all in the lateral plane while the sagittal plane's soles carry >= {MIN_LOAD_N:g} N")
 
 
-# ---- the trace: per physics step, through pymunk's public API ----
+# ---- the trace: at the end of each control cycle, through pymunk's public API ----
 def _plane_snapshot(plane):
     """(contact N per foot r/l, torso N, other N, deepest contact per foot, sole bottom y per
     foot, sole vy per foot, com y, com vy, mass) of a plane as of its last step: each robot
@@ -205,94 +211,52 @@ def _plane_snapshot(plane):
     return foot_n, torso_n, other_n, depth, bottom, vy, com_y, com_vy, mass
 
 
-class TracedModel(M.BipedModel):
-    """BipedModel on its pure Python path (bit-identical to the C one) from the start, recording
-    each physics step of the last control period in `rows`: (step, lateral leg length change
-    per side, sagittal snapshot, lateral snapshot, torso pitch deg, torso roll deg). The pure
-    path throughout, as switching mid-walk would desynchronise the lateral legs' lengths the
-    two paths keep."""
-
-    def __init__(self, *args, **kwargs):
-        self.rows = []
-        super().__init__(*args, accelerated=False, **kwargs)
-
-    def _period_python(self) -> None:
-        """BipedModel._period_python, the same arithmetic in the same order, plus the rows."""
-        self.rows.clear()
-        lengths = self._lateral_lengths
-        dl = []
-        for side in (M.RIGHT, M.LEFT):
-            length = self.leg_length_m(side)
-            dl.append(length - lengths[side])
-            if abs(length - lengths[side]) > 1e-5:
-                lengths[side] = length
-                self._lateral_ankle_anchors[side].set((0.0, -length))
-        dt = self.physics.physics_dt_s
-        for k in range(self.physics.substeps):
-            self.sag.batched.step(dt)
-            self.lat.batched.step(dt)
-            self.rows.append((k, dl, _plane_snapshot(self.sag), _plane_snapshot(self.lat),
-                              math.degrees(self.sag.bodies["torso"].angle),
-                              math.degrees(self.lat.bodies["torso"].angle)))
-        self.sag.read_state()
-        self.lat.read_state()
-
-
-class TracedEnv(BioloidEnv):
-    """BioloidEnv whose models are TracedModels."""
-
-    def _build_model(self, robot):
-        return TracedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
-                           pose=self.gait.stand_pose, rng=self.np_random, physics=self.physics)
-
-
 def trace(robot_index, action, count, seed, family, max_steps, before, after,
           physics=PhysicsSettings(), robot_of=lambda r: r):
-    env = TracedEnv("flat", physics=physics)
+    env = BioloidEnv("flat", physics=physics)
     robot = robot_of(load_family(family).held_out(count, seed)[robot_index])
     fired, *_ = walk_ignoring_rule(env, action, robot, max_steps)
     if not fired:
         print(f"robot {robot_index}: the rule never fires")
         return
     target = fired[0]
-    dt = physics.physics_dt_s
+    dt = M.CONTROL_PERIOD_S
     print(f"robot {robot_index}, {P.ACTIONS_NAMES[action]}: rule fires on cycles {fired[:6]}; trace "
-          f"around cycle {target} ({physics.substeps} physics step(s) of {dt * 1000:g} ms per cycle)")
+          f"around cycle {target} (at the end of each {dt * 1000:g} ms control cycle, "
+          f"{physics.substeps} physics step(s) each)")
     print("  N: contact normal force (impulse/dt) on the soles r/l and on the torso; bottom: the sole's "
           "lowest point (mm, ground top = 0); depth: deepest contact point (mm, < 0 = penetration); "
           "com: the plane's centre of mass")
-    env.reset(seed=0, options={"robot": robot})
-    rows = env.model.rows
-    cycle = 0
-    prev = {}
-    for step in range(max_steps):
-        phase = env.clock.phase
-        goals = env._goals(phase, action, NO_BIAS)
-        for _ in range(env.gait.phase_cycles[phase - 1]):
-            registers = M.control_cycle(env.model, goals)
-            env.clock.tick()
-            cycle += 1
-            if cycle < target - before:
-                for k, dl, sag, lat, *_ in rows:
-                    prev = {"sag": sag[7], "lat": lat[7]}
-                continue
-            rn, ln = loads_N(registers)
-            flag = " <- rule fires" if fallen_by_registers(*registers) else ""
-            print(f"cycle {cycle} (phase {step + 1}): boards r {rn:5.2f} N, l {ln:5.2f} N; "
-                  f"lateral leg length change r {rows[0][1][0] * 1000:+.2f} l {rows[0][1][1] * 1000:+.2f} mm{flag}")
-            for k, dl, sag, lat, pitch, roll in rows:
-                for name, s in (("sag", sag), ("lat", lat)):
-                    fn, tn, on, depth, bottom, vy, cy, cvy, mass = s
-                    ay = (cvy - prev.get(name, cvy)) / dt
-                    prev[name] = cvy
-                    dep = " ".join("  -  " if d is None else f"{d * 1000:+5.2f}" for d in depth)
-                    print(f"   step {k} {name}: N r {fn[0]:6.2f} l {fn[1]:6.2f} torso {tn:4.1f} other {on:4.1f} "
-                          f"(weight {mass * G:5.2f}) | bottom r {bottom[0] * 1000:+6.2f} l {bottom[1] * 1000:+6.2f} mm"
-                          f" depth {dep} | sole vy r {vy[0]:+.3f} l {vy[1]:+.3f} m/s | com vy {cvy:+.3f} m/s,"
-                          f" ay {ay:+6.2f} m/s2 ({ay / G:+.2f} g)"
-                          + (f" | torso pitch {pitch:+.1f} roll {roll:+.1f} deg" if name == "lat" else ""))
-            if cycle >= target + after:
-                return
+    sides = (M.RIGHT, M.LEFT)
+    prev = {"legs": None}
+
+    def on_cycle(cycle, phase, registers):
+        model = env.model
+        sag, lat = _plane_snapshot(model.sag), _plane_snapshot(model.lat)
+        legs = [model.leg_length_m(side) for side in sides]
+        dl = [b - a for a, b in zip(prev["legs"] or legs, legs)]
+        vys = {"sag": sag[7], "lat": lat[7]}
+        last = {name: prev.get(name, vy) for name, vy in vys.items()}
+        prev.update(vys, legs=legs)
+        if cycle < target - before:
+            return False
+        rn, ln = loads_N(registers)
+        flag = " <- rule fires" if fallen_by_registers(*registers) else ""
+        print(f"cycle {cycle} (phase {phase}): boards r {rn:5.2f} N, l {ln:5.2f} N; "
+              f"sagittal leg length change r {dl[0] * 1000:+.2f} l {dl[1] * 1000:+.2f} mm{flag}")
+        pitch, roll = (math.degrees(p.bodies["torso"].angle) for p in (model.sag, model.lat))
+        for name, snap in (("sag", sag), ("lat", lat)):
+            fn, tn, on, depth, bottom, vy, cy, cvy, mass = snap
+            ay = (cvy - last[name]) / dt
+            dep = " ".join("  -  " if d is None else f"{d * 1000:+5.2f}" for d in depth)
+            print(f"   {name}: N r {fn[0]:6.2f} l {fn[1]:6.2f} torso {tn:4.1f} other {on:4.1f} "
+                  f"(weight {mass * G:5.2f}) | bottom r {bottom[0] * 1000:+6.2f} l {bottom[1] * 1000:+6.2f} mm"
+                  f" depth {dep} | sole vy r {vy[0]:+.3f} l {vy[1]:+.3f} m/s | com vy {cvy:+.3f} m/s,"
+                  f" ay {ay:+6.2f} m/s2 ({ay / G:+.2f} g)"
+                  + (f" | torso pitch {pitch:+.1f} roll {roll:+.1f} deg" if name == "lat" else ""))
+        return cycle >= target + after
+
+    walk_ignoring_rule(env, action, robot, max_steps, on_cycle)
 
 
 def settings(names, action, count, seed, family, max_steps):
@@ -370,8 +334,10 @@ def main(argv=None) -> int:
     ap.add_argument("--sim3d", action="store_true")
     ap.add_argument("--sim3d-actions", type=int, nargs="*", default=[14, 0, 5, 3])
     ap.add_argument("--sim3d-robots", type=int, default=0, help="also this many held-out robots")
+    ap.add_argument("--max-steps", type=int, default=task.EPISODE_STEPS["flat"],
+                    help="phases per walk (default: the flat episode's)")
     args = ap.parse_args(argv)
-    steps = task.EPISODE_STEPS["flat"]
+    steps = args.max_steps
     if args.settings:
         names = args.only or list(SETTINGS)
         unknown = [n for n in names if n not in SETTINGS]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Which held-out robots a table or a constant gait loses on flat ground, and which of the
-family's ranges those robots lean on (docs/learners.md, "Which robots the tables lose, and a
-bias prior").
+family's ranges those robots lean on (docs/experiments/which-robots-the-tables-lose.md,
+docs/experiments/bias-prior-blend.md).
 
 Every policy walks the same held-out robots. Then, for each policy:
 - how many robots it walks the whole episode;
@@ -54,13 +54,14 @@ def main() -> int:
     from tqdm import tqdm
 
     from bipedq.evaluate import constant_policy, load_table, table_policy, walk
-    from bipedq.learners import common
-    from bipedq.robustness import BLEND_SHARES, blend_bias
+    from bipedq import envs
+    from bipedq.training.priors import BLEND_SHARES, blend_bias
     from bipedq_core import profile as P
-    family = common.load_robot_family(args.family)
+    from bipedq_core.task import EPISODE_STEPS
+    family = envs.load_robot_family(args.family)
     robots = family.held_out(args.count)
-    env = common.make_env("flat")
-    steps = common.EPISODE_STEPS["flat"]
+    env = envs.make_env("flat")
+    steps = EPISODE_STEPS["flat"]
     policies = {d: table_policy(load_table(d)) for d in args.tables}
     policies.update({f"constant {P.ACTIONS_NAMES[a]}": constant_policy(a) for a in args.constants})
     if args.blend:

@@ -1,72 +1,23 @@
 """Gymnasium env: the Bioloid walking the paper's 7-phase gait, one env step per gait phase."""
 from __future__ import annotations
 
-import math
-
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from bipedq_core import chain
 from bipedq_core import profile as P
 from bipedq_core import task
+# the task every env shares; in_stable_region and reward_eq9 are also sim2d.env's, as always
+from bipedq_core.task import BIAS_LIMIT_CDEG, bioloid_spaces, in_stable_region, reward_eq9, reward_eq9_of  # noqa: F401
 
 from . import hotpath
 from . import terrain as T
+from .disturbances import EpisodeDisturbances, load_disturbances
 from .gait import GaitTable
 from .model import DEFAULT_PHYSICS, BipedModel, PhysicsSettings, hold_cycles, walk_cycles
 from .robot import NOMINAL, RobotParams
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
-_CENTRE = P.STATE_GRID_ROWS // 2, P.STATE_GRID_COLS // 2
-BIAS_LIMIT_CDEG = 3000.0
-
-
-def in_stable_region(state: int) -> bool:
-    """Paper Fig. 4b: the cells within stable_region_half_cells of the sole's centre cell."""
-    if state == chain.FALLEN:
-        return False
-    row, col = divmod(state, P.STATE_GRID_COLS)
-    h = P.STATE_STABLE_REGION_HALF_CELLS
-    return abs(row - _CENTRE[0]) <= h and abs(col - _CENTRE[1]) <= h
-
-
-def reward_eq9(perception: chain.Perception, phase: int, reward_lambda: float) -> float:
-    """Paper Eq. 9: -10 on a fall, 0 in the stable region, else -lambda * |ZMP - ideal| (cm)."""
-    return _reward_eq9(perception.fallen, perception.state, perception.zmp_x_dmm, perception.zmp_y_dmm,
-                       phase, reward_lambda)
-
-
-def _reward_eq9(fallen: bool, state: int, zmp_x_dmm: int, zmp_y_dmm: int, phase: int,
-                reward_lambda: float) -> float:
-    if fallen:
-        return task.FALL_REWARD
-    if in_stable_region(state):
-        return 0.0
-    x0, y0 = P.GAIT_IDEAL_ZMP_DMM[phase - 1]
-    dist_cm = math.hypot(zmp_x_dmm - x0, zmp_y_dmm - y0) / 100.0
-    return -reward_lambda * dist_cm
-
-
-def bioloid_spaces() -> tuple[spaces.Dict, spaces.Dict]:
-    """(observation_space, action_space) of BioloidEnv, fresh objects each call: one definition
-    for every env that walks the Bioloid's gait (sim3d's Bioloid3DEnv inherits them,
-    bipedq.robot_env.RobotEnv takes them from here), so their spaces cannot drift apart.
-    See BioloidEnv's docstring for what each field means."""
-    observation_space = spaces.Dict({
-        "forces_mN": spaces.Box(0, P.BUS_FORCE_SATURATED_MN, (8,), np.int32),
-        "zmp_dmm": spaces.Box(np.array([-_HALF_W, -_HALF_L], np.int32),
-                              np.array([_HALF_W, _HALF_L], np.int32), (2,), np.int32),
-        "state": spaces.Discrete(P.STATE_STATE_COUNT),
-        "phase": spaces.Discrete(8),
-        "stage": spaces.Discrete(P.SEESAW_STAGE_COUNT),
-        "support_foot": spaces.Discrete(2),
-    })
-    action_space = spaces.Dict({
-        "action": spaces.Discrete(len(P.ACTIONS_NAMES)),
-        "bias_cdeg": spaces.Box(-BIAS_LIMIT_CDEG, BIAS_LIMIT_CDEG, (len(P.ELEMENTS_NAMES),), np.float32),
-    })
-    return observation_space, action_space
 
 
 class BioloidEnv(gym.Env):
@@ -104,6 +55,15 @@ class BioloidEnv(gym.Env):
     reset(options={"robot": RobotParams}) walks that robot for one episode (held-out
     evaluation). Default: the nominal robot.
 
+    ## Disturbances
+    `disturbances=` (a sim2d.disturbances.DisturbanceSet, or the name or path of a
+    configs/disturbances/*.toml) draws an episode's pushes and ground changes at each reset, after
+    the robot, from np_random, with this simulator's magnitudes (`simulator`);
+    reset(options={"disturbances": EpisodeDisturbances}) walks that draw (held-out evaluation).
+    A push is an impulse on the torso applied at the start of its phase, before the phase's goals
+    (BipedModel.apply_torso_impulse); ground changes are in the floor built at reset. The walks
+    (step, walk_fixed, walk_learning) apply them alike. Default: none.
+
     ## Starting State
     reset(seed) rebuilds the pymunk spaces (deterministic replay), draws the robot (with
     `robots=`), places it in stand_pose and runs settle_cycles control cycles with stand_pose
@@ -118,16 +78,19 @@ class BioloidEnv(gym.Env):
     info: distance_m (forward progress along the terrain since reset), fallen, crossed (the
     seesaw's far end reached), cycles (control cycles since reset), board_stage (the
     terrain's true stage), perception, robot (the RobotParams walking), robot_id (a short
-    label: "nominal", or the family's name and the draw's fingerprint).
+    label: "nominal", or the family's name and the draw's fingerprint), disturbances (what was
+    applied so far: the floor's changes, {kind, at_m, ...}, then each push applied,
+    {kind: "push", step, phase, cycles, impulse_Ns, direction_deg, sagittal_Ns, lateral_Ns}).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    simulator = "sim2d"     # whose magnitudes a disturbance set's draws take
 
     def __init__(self, terrain: str = "flat", slope_deg: float | None = None,
                  reward_lambda: float = task.REWARD_LAMBDA, sensor_noise_mN: float = 0.0,
                  render_mode: str | None = None, robot: RobotParams | None = None,
                  robots=None, gait: GaitTable | None = None,
-                 physics: PhysicsSettings | None = None):
+                 physics: PhysicsSettings | None = None, disturbances=None):
         T.slope_for(terrain, slope_deg)  # validates terrain and slope
         if physics is not None and not isinstance(physics, PhysicsSettings):
             raise ValueError(f"physics must be a sim2d.PhysicsSettings, got {type(physics).__name__}")
@@ -155,6 +118,16 @@ class BioloidEnv(gym.Env):
             from .family import load_family
             robots = load_family(robots)
         self.robots = robots
+        if disturbances is not None:
+            disturbances = load_disturbances(disturbances)
+            if disturbances.has_ground and terrain == "seesaw":
+                raise ValueError(f"disturbance set {disturbances.name!r} changes the ground: it applies to "
+                                 "flat ground and the slopes, not the seesaw")
+        self.disturbances = disturbances
+        self.episode_disturbances = EpisodeDisturbances()
+        self._pushes: list = []           # the episode's pushes still to come, by step
+        self._next_push_step = -1         # the step of the first of them (-1: none)
+        self._disturbance_log: list[dict] = []
         self.robot_id = "nominal"
         self.observation_space, self.action_space = bioloid_spaces()
         self.model: BipedModel | None = None
@@ -175,6 +148,7 @@ class BioloidEnv(gym.Env):
         if self.sensor_noise_mN:
             robot = robot.replace("sensors.noise_mN", self.sensor_noise_mN)
         self.robot_id = robot_label(robot, self.robots)
+        self._draw_disturbances((options or {}).get("disturbances"))
         self.model = self._build_model(robot)
         self.clock = chain.GaitClock(self.gait.phase_cycles)
         self._fallen = self._crossed = False
@@ -196,6 +170,35 @@ class BioloidEnv(gym.Env):
         phase = self._walk_phase(a, bias)
         reward = reward_eq9(self.perception, phase, self.reward_lambda)
         return self._obs(), reward, self._fallen or self._crossed, False, self._info()
+
+    def _draw_disturbances(self, given) -> None:
+        """This episode's disturbances: `given` (reset's options), else a draw of the set."""
+        if given is not None:
+            if not isinstance(given, EpisodeDisturbances):
+                raise ValueError(f"options['disturbances'] must be a sim2d.disturbances.EpisodeDisturbances, "
+                                 f"got {type(given).__name__}")
+            if given.simulator not in (None, self.simulator):
+                raise ValueError(f"options['disturbances'] was drawn with {given.simulator}'s magnitudes; "
+                                 f"this env is {self.simulator}: draw it with simulator={self.simulator!r}")
+            if given.ground and self.terrain == "seesaw":
+                raise ValueError("options['disturbances'] changes the ground: not on the seesaw")
+            episode = given
+        elif self.disturbances is not None:
+            episode = self.disturbances.draw(self.np_random, self.simulator)
+        else:
+            episode = EpisodeDisturbances()
+        self.episode_disturbances = episode
+        self._pushes = list(episode.pushes)
+        self._next_push_step = self._pushes[0].step if self._pushes else -1
+        self._disturbance_log = [g.record() for g in episode.ground]
+
+    def _apply_pushes(self) -> None:
+        """The pushes due at the start of this phase (step self._steps), before its goals."""
+        while self._pushes and self._pushes[0].step == self._steps:
+            push = self._pushes.pop(0)
+            self.model.apply_torso_impulse(push.sagittal_Ns, push.lateral_Ns)
+            self._disturbance_log.append(push.record(self.clock.phase, self.model.cycles))
+        self._next_push_step = self._pushes[0].step if self._pushes else -1
 
     @property
     def fallen(self) -> bool:
@@ -285,15 +288,20 @@ class BioloidEnv(gym.Env):
             frames, _, start = variants[variant]
             walk.fill(slot, self._goals(phase, *choice, frames, start))
 
-        self._run_c_walk(walk, fill_goals, max_steps, every_phase=False)
-        steps = walk.w.steps
-        total, lam = 0.0, self.reward_lambda
-        r = walk.records[:, :steps].tolist()
-        if keys is not None:
-            keys.extend(walk.slot_key(slot)[1:] for slot in r[0])
-        for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
-            total += _reward_eq9(fallen, state, x, y, phase, lam)
-        return steps, total
+        totals = [0, 0.0]     # phases walked, Eq. 9 return: over the walk's segments, in order
+        lam = self.reward_lambda
+
+        def segment_done(walk: hotpath.FixedWalk) -> None:
+            steps, total = walk.w.steps, totals[1]
+            r = walk.records[:, :steps].tolist()
+            if keys is not None:
+                keys.extend(walk.slot_key(slot)[1:] for slot in r[0])
+            for phase, state, x, y, fallen in zip(r[2], r[3], r[4], r[5], r[6]):
+                total += reward_eq9_of(fallen, state, x, y, phase, lam)
+            totals[0], totals[1] = totals[0] + steps, total
+
+        self._run_c_walk(walk, fill_goals, max_steps, every_phase=False, segment_done=segment_done)
+        return totals[0], totals[1]
 
     def _walk_learning_c(self, act, learn, max_steps: int) -> tuple[int, float]:
         """walk_learning's loop in C: the goals asked for at every phase, learn() told each
@@ -303,7 +311,7 @@ class BioloidEnv(gym.Env):
 
         def learn_walked(phase: int, state: int, stage: int, terminal: bool) -> None:
             i = w.steps - 1          # the phase last walked
-            reward = _reward_eq9(w.step_fallen[i], w.step_state[i], w.step_zmp_x[i], w.step_zmp_y[i],
+            reward = reward_eq9_of(w.step_fallen[i], w.step_state[i], w.step_zmp_x[i], w.step_zmp_y[i],
                                  w.step_phase[i], lam)
             rewards.append(reward)
             learn(reward, phase, state, stage, terminal)
@@ -317,13 +325,18 @@ class BioloidEnv(gym.Env):
                 frames, _, start = variants[variant]
                 walk.fill(slot, self._goals(phase, *self._parse_action(action), frames, start))
 
-        self._run_c_walk(walk, fill_goals, max_steps, every_phase=True)
-        if w.steps:
-            learn_walked(w.phase, w.state, w.stage, bool(w.fallen or w.crossed))
+        walked = [0]
+
+        def segment_done(walk: hotpath.FixedWalk) -> None:
+            if w.steps:
+                learn_walked(w.phase, w.state, w.stage, bool(w.fallen or w.crossed))
+            walked[0] += w.steps
+
+        self._run_c_walk(walk, fill_goals, max_steps, every_phase=True, segment_done=segment_done)
         total = 0.0
         for reward in rewards:
             total += reward
-        return w.steps, total
+        return walked[0], total
 
     def _c_walk(self) -> tuple[hotpath.FixedWalk, list]:
         """The C walk's buffers and, per gait variant (GaitTable.start's cycles, then the
@@ -336,17 +349,32 @@ class BioloidEnv(gym.Env):
             self._fixed_walk = walk, variants
         return self._fixed_walk
 
-    def _run_c_walk(self, walk: hotpath.FixedWalk, fill_goals, max_steps: int, every_phase: bool) -> None:
+    def _run_c_walk(self, walk: hotpath.FixedWalk, fill_goals, max_steps: int, every_phase: bool,
+                    segment_done) -> None:
         """Walk `walk` from the env's clock and perception to its end, fill_goals(slot)
-        setting each empty slot's goals, and leave the env as the phases walked leave it."""
-        phase, state, stage = self._phase_key()
-        walk.begin(max_steps, self._steps, phase, self.clock.cycle_in_phase, state, stage,
-                   self._fallen or self._crossed, self.terrain == "seesaw", T.SEESAW_FINISH_M,
-                   self.model.start_x_m, every_phase)
-        try:
-            self.model.walk_fixed(walk, fill_goals)
-        finally:       # the phases walked, also when the policy raised: as the Python loop leaves them
-            self._after_fixed_walk(walk)
+        setting each empty slot's goals, and leave the env as the phases walked leave it.
+        With pushes to come the walk is cut at each push's step: the phases up to it walked in
+        C, the push applied (as _walk_phase applies it, before the phase's goals), and on from
+        there. segment_done(walk) reads each piece's records before the next overwrites them."""
+        walked = 0
+        while True:
+            if self._next_push_step == self._steps and walked < max_steps and not (self._fallen or self._crossed):
+                self._apply_pushes()
+            n = max_steps - walked
+            if self._next_push_step > self._steps:
+                n = min(n, self._next_push_step - self._steps)
+            phase, state, stage = self._phase_key()
+            walk.begin(n, self._steps, phase, self.clock.cycle_in_phase, state, stage,
+                       self._fallen or self._crossed, self.terrain == "seesaw", T.SEESAW_FINISH_M,
+                       self.model.start_x_m, every_phase)
+            try:
+                self.model.walk_fixed(walk, fill_goals)
+            finally:       # the phases walked, also when the policy raised: as the Python loop leaves them
+                self._after_fixed_walk(walk)
+            segment_done(walk)
+            walked += walk.w.steps
+            if walk.w.steps < n or walked >= max_steps or self._fallen or self._crossed:
+                return
 
     def _after_fixed_walk(self, walk: hotpath.FixedWalk) -> None:
         steps = walk.w.steps
@@ -364,6 +392,8 @@ class BioloidEnv(gym.Env):
 
     def _walk_phase(self, a: int, bias: tuple[int, ...]) -> int:
         """One gait phase of paradigm action a and bias (cdeg, rounded): returns the phase."""
+        if self._steps == self._next_push_step:
+            self._apply_pushes()
         phase = self.clock.phase
         # the gait's frames and cycles, or a start cycle's (GaitTable.start) early in the walk
         frames, phase_cycles, start = self.gait.cycle(self._steps)
@@ -388,7 +418,8 @@ class BioloidEnv(gym.Env):
         """The robot on the terrain in the stand pose, its sensor noise drawn from np_random.
         Another simulator behind the same env (sim3d.env) builds its own model here."""
         return BipedModel(self.terrain, slope_deg=self.slope_deg, robot=robot,
-                          pose=self.gait.stand_pose, rng=self.np_random, physics=self.physics)
+                          pose=self.gait.stand_pose, rng=self.np_random, physics=self.physics,
+                          ground=self.episode_disturbances.ground)
 
     def _goals(self, phase: int, a: int, bias: tuple[int, ...], frames=None, start: int | None = None) -> list[int]:
         """chain.goal_positions of the phase's keyframe in `frames` (GaitTable.cycle's: start
@@ -450,7 +481,8 @@ class BioloidEnv(gym.Env):
         return {"distance_m": float(m.distance_m), "fallen": bool(self._fallen),
                 "crossed": bool(self._crossed),
                 "cycles": int(m.cycles), "board_stage": int(m.board_stage),
-                "perception": self.perception, "robot": m.robot, "robot_id": self.robot_id}
+                "perception": self.perception, "robot": m.robot, "robot_id": self.robot_id,
+                "disturbances": list(self._disturbance_log)}
 
 
 def robot_label(robot: RobotParams, family=None) -> str:

@@ -17,6 +17,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from bipedq_core import chain
 from bipedq_core import profile as P
 
 from . import body as B
@@ -114,6 +115,16 @@ class GaitTable:
             return self.keyframes, self.phase_cycles, None
         c = self.start[k]
         return c.keyframes or self.keyframes, c.phase_cycles or self.phase_cycles, k
+
+    def goals(self, step: int, phase: int, action: int, bias_cdeg=None) -> list[int]:
+        """The 18 servo goals BioloidEnv sends for env step `step` (as cycle's), gait phase
+        `phase` and paradigm `action` with `bias_cdeg` (7 ints, cdeg; default none) on its element
+        angles: bipedq_core.chain.goal_positions of the phase's keyframe and the action's angles.
+        For a measurement that runs the model's control cycles itself (sim2d.model.control_cycle)
+        under a rule of its own."""
+        bias = bias_cdeg if bias_cdeg is not None else (0,) * len(P.ELEMENTS_NAMES)
+        theta = [d + b for d, b in zip(self.action_delta_cdeg[action], bias)]
+        return chain.goal_positions(self.cycle(step)[0][phase - 1], theta)
 
 
 def leg_ik(dx_m: float, dz_m: float) -> tuple[float, float, float]:

@@ -163,12 +163,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_lever_arguments(ap)
     ap.add_argument("--random-episodes", type=int, default=30)
-    ap.add_argument("--train", choices=("daq", "caq"),
-                    help="moved: scripts/learnability_train.py --train daq|caq")
-    args = ap.parse_args(argv)
-    if args.train:
-        ap.error("--train moved to scripts/learnability_train.py (sim2d does not import the "
-                 f"learners): .venv/bin/python scripts/learnability_train.py --train {args.train} ...")
+    args = ap.parse_args(argv)   # training under the levers: scripts/learnability_train.py
     print(json.dumps(measure(levers_of(args), args.random_episodes)))
     return 0
 

@@ -43,7 +43,7 @@ CORNER_RADIUS_M = 0.002
 # The sole's bottom is a shallow arc whose edges stand RobotParams.sole's rises above its
 # middle (a loaded rubber sole's rounded pressure profile): the contact, and with it the ZMP,
 # rolls continuously across the sole as the foot tips, instead of jumping to one of two
-# corners. A rise of 0 = a flat sole on two corner contacts. docs/sim2d.md, "Sole shape".
+# corners. A rise of 0 = a flat sole on two corner contacts. docs/experiments/learnability-of-sim2d.md.
 SOLE_ARC_VERTICES = 11
 # Dissipation is RobotParams.velocity_kept_per_s (pymunk space damping): it stands in for what
 # the rigid model lacks, the servos' gear friction and back-EMF braking and the rubber sole's
@@ -325,14 +325,19 @@ class BipedModel:
     """One robot (RobotParams, default the nominal one) on a terrain.
     set_goals() -> step_control_period() -> foot_registers(). `rng` (or `seed`) draws the
     force sensors' noise; `physics` (PhysicsSettings) sets the solver; accelerated=False runs
-    the pure Python path (bit-identical to the C one)."""
+    the pure Python path (bit-identical to the C one). `ground`: changes of the floor
+    (sim2d.disturbances.GroundChange: steps, friction patches, short slopes) in the sagittal
+    plane, which alone has a position along the walk (as the floor's bumps)."""
 
     def __init__(self, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
                  robot: RobotParams = NOMINAL, pose: tuple[int, ...] | None = None,
                  rng: np.random.Generator | None = None, accelerated: bool = True,
-                 physics: PhysicsSettings = DEFAULT_PHYSICS):
+                 physics: PhysicsSettings = DEFAULT_PHYSICS, ground=()):
         if not isinstance(physics, PhysicsSettings):
             raise ValueError(f"physics must be a sim2d.PhysicsSettings, got {type(physics).__name__}")
+        if ground and terrain == "seesaw":
+            raise ValueError("ground changes apply to the floor of flat ground and the slopes, not the seesaw's board")
+        self._ground_changes = tuple(ground)
         self.terrain_name = terrain
         self.robot = robot
         self.physics = physics
@@ -374,7 +379,7 @@ class BipedModel:
 
     def _build_sagittal(self, pose) -> None:
         pl, r = self.sag, self.robot
-        pl.ground = T.add_ground(pl.space, r.floor)
+        pl.ground = T.add_ground(pl.space, r.floor, changes=self._ground_changes)
         if self.terrain_name == "seesaw":
             board, rest, _ = T.add_seesaw(pl.space)
             self.terrain.board = board
@@ -677,6 +682,16 @@ class BipedModel:
         for i, p in self.present_unmodelled.items():
             out[i] = int(round(p))
         return out
+
+    def apply_torso_impulse(self, sagittal_Ns: float, lateral_Ns: float) -> None:
+        """A push (sim2d.disturbances.Push): an impulse on the torso at its centre of mass, in each
+        plane its component, horizontal along the terrain (sagittal + forward, lateral + to the
+        robot's left); each plane's torso velocity changes by it over the torso's mass at once,
+        and the joints and contacts share it out in the next physics step."""
+        for plane, j in ((self.sag, sagittal_Ns), (self.lat, lateral_Ns)):
+            if j:
+                torso = plane.bodies["torso"]
+                torso.apply_impulse_at_world_point((float(j), 0.0), torso.local_to_world(torso.center_of_gravity))
 
     @property
     def distance_m(self) -> float:

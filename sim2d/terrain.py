@@ -16,6 +16,7 @@ import numpy as np
 import pymunk
 
 from bipedq_core import profile as P
+from bipedq_core import task
 
 from . import pymunk_batch as PB
 
@@ -36,7 +37,7 @@ BUMPS_END_M = 4.0
 # slopes' angle (DEFAULT_SLOPE_DEG): KTL crosses the board with what it learned uphill and
 # downhill, so each half is one of those slopes (paper Sec. IV-C: "the seesaw in the initial
 # stage is similar to the uphill task"). At 5 deg no switch between 2.5-deg experiences crossed it.
-SEESAW_LENGTH_M = 0.80
+SEESAW_LENGTH_M = task.SEESAW_LENGTH_M      # the course, the task's (bipedq_core.task)
 SEESAW_THICKNESS_M = 0.02
 SEESAW_MASS_KG = 0.5
 SEESAW_REST_DEG = 2.5
@@ -44,10 +45,8 @@ SEESAW_REST_DEG = 2.5
 # (1.5 deg), so "level" lasts about 0.1 m of walking; damping keeps the board from ringing.
 SEESAW_SPRING_NM_RAD = 36.0
 SEESAW_DAMPING_NMS_RAD = 2.0
-SEESAW_START_X_M = -0.30        # where the robot's ankles start, along the board from the pivot
-# Walking this far from the start brings the robot to the board's far end: the seesaw is
-# crossed and the episode ends there (stepping 2 cm down off the board is not the task).
-SEESAW_FINISH_M = SEESAW_LENGTH_M / 2 - SEESAW_START_X_M
+SEESAW_START_X_M = task.SEESAW_START_X_M
+SEESAW_FINISH_M = task.SEESAW_FINISH_M
 
 CAT_GROUND = 0b01
 CAT_ROBOT = 0b10
@@ -114,11 +113,100 @@ def ground_segments(floor=None, lateral: bool = False) -> tuple[list, float, flo
     return [((x0, h0 - r), (x1, h1 - r)) for (x0, h0), (x1, h1) in zip(points, points[1:])], r, friction
 
 
-def add_ground(space: pymunk.Space, floor=None, lateral: bool = False) -> PB.StaticSegments:
-    """ground_segments' floor in `space`. Keep what it returns as long as the space
-    (pymunk_batch.StaticSegments)."""
+def add_ground(space: pymunk.Space, floor=None, lateral: bool = False, changes=()):
+    """ground_segments' floor in `space`, or with ground changes (sim2d.disturbances.GroundChange,
+    the sagittal plane only) ground_pieces' floor. Keep what it returns as long as the space
+    (pymunk_batch.StaticSegments, or a Ground of several)."""
+    if changes and not lateral:
+        segments, radius, frictions = ground_pieces(floor, changes)
+        return Ground(space, segments, radius, frictions)
     segments, radius, friction = ground_segments(floor, lateral)
     return PB.StaticSegments(space, segments, radius, friction, pymunk.ShapeFilter(categories=CAT_GROUND))
+
+
+def surface_profile(floor=None, changes=()) -> list[tuple[tuple[float, float], tuple[float, float], float]]:
+    """The floor's top surface along the walk with ground changes (sim2d.disturbances.GroundChange:
+    kind, at_m, height_m, length_m, friction_scale, grade_deg): pieces ((x0, h0), (x1, h1),
+    friction scale) in x order, from the floor's own points (flat, or the bumps of an uneven
+    floor) with each change's rise added from where it begins (a step at once: a vertical piece;
+    a slope over its length) and each friction patch's scale on the pieces within it. sim2d's
+    sagittal floor (ground_pieces) and sim3d's floor boxes are built from it."""
+    if floor is None or floor.unevenness_m <= 0:
+        base = [(GROUND_X_M[0], 0.0), (GROUND_X_M[1], 0.0)]
+    else:
+        base = [(GROUND_X_M[0], 0.0), *_bump_points(floor), (BUMPS_END_M + 0.5, 0.0), (GROUND_X_M[1], 0.0)]
+    knots = set()
+    for c in changes:
+        if not GROUND_X_M[0] < c.at_m < GROUND_X_M[1]:
+            raise ValueError(f"a ground change at {c.at_m} m lies outside the floor {GROUND_X_M}")
+        knots.add(c.at_m)
+        if c.kind != "step":
+            knots.add(min(c.at_m + c.length_m, GROUND_X_M[1]))
+    xs = sorted({x for x, _ in base} | knots)
+    bx, bh = [x for x, _ in base], [h for _, h in base]
+    steps = sorted(c.at_m for c in changes if c.kind == "step")
+
+    def offset(x: float, after_step: bool) -> float:
+        total = 0.0
+        for c in changes:
+            if c.kind == "step":
+                if x > c.at_m or (after_step and x == c.at_m):
+                    total += c.height_m
+            elif c.kind == "slope":
+                total += c.rise_m * min(1.0, max(0.0, (x - c.at_m) / c.length_m))
+        return total
+
+    points = []
+    for x in xs:
+        h = float(np.interp(x, bx, bh))
+        points.append((x, h + offset(x, False)))
+        if x in steps:
+            points.append((x, h + offset(x, True)))
+    pieces = []
+    for a, b in zip(points, points[1:]):
+        if a == b:
+            continue
+        mid = 0.5 * (a[0] + b[0])
+        scale = 1.0
+        for c in changes:
+            if c.kind == "friction" and c.at_m <= mid <= c.at_m + c.length_m:
+                scale *= c.friction_scale
+        last = pieces[-1] if pieces else None
+        if last is not None and last[2] == scale and last[0][1] == last[1][1] == a[1] == b[1]:
+            # level floor on both sides of a knot that changes nothing there (a step of 0 mm, a
+            # friction patch of scale 1): one segment, no seam (pymunk's segment ends are round,
+            # and a sole's corner at a seam between two meets a tilted contact normal)
+            pieces[-1] = (last[0], b, scale)
+        else:
+            pieces.append((a, b, scale))
+    return pieces
+
+
+def ground_pieces(floor=None, changes=()) -> tuple[list, float, list[float]]:
+    """surface_profile's floor as ground_segments gives a floor: (segments, radius, friction of
+    each segment). A step's riser is a vertical segment: the floor's 1 cm radius rounds its edge."""
+    friction = GROUND_FRICTION * (floor.friction if floor is not None else 1.0)
+    r = 0.01
+    pieces = surface_profile(floor, changes)
+    return ([((x0, h0 - r), (x1, h1 - r)) for (x0, h0), (x1, h1), _ in pieces], r,
+            [friction * scale for _, _, scale in pieces])
+
+
+class Ground:
+    """A floor of segments with their own frictions: one pymunk_batch.StaticSegments per run of
+    equal friction, added in x order. `segments` and `radius` as StaticSegments' (for drawing)."""
+
+    def __init__(self, space: pymunk.Space, segments: list, radius: float, frictions: list[float]):
+        self.segments = [(tuple(a), tuple(b)) for a, b in segments]
+        self.radius = radius
+        self.frictions = list(frictions)
+        self.parts = []
+        shape_filter = pymunk.ShapeFilter(categories=CAT_GROUND)
+        start = 0
+        for k in range(1, len(segments) + 1):
+            if k == len(segments) or frictions[k] != frictions[start]:
+                self.parts.append(PB.StaticSegments(space, segments[start:k], radius, frictions[start], shape_filter))
+                start = k
 
 
 def add_seesaw(space: pymunk.Space) -> tuple[pymunk.Body, float, float]:

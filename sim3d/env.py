@@ -15,7 +15,10 @@ from sim2d.robot import RobotParams
 class Bioloid3DEnv(BioloidEnv):
     """The Bioloid humanoid in MuJoCo on flat ground, a slope or the seesaw (docs/sim3d.md).
     See sim2d.env.BioloidEnv for the spaces, reward, robot options and episode end.
-    sim2d's `physics=` (pymunk's solver settings) does not apply to MuJoCo: it is refused."""
+    sim2d's `physics=` (pymunk's solver settings) does not apply to MuJoCo: it is refused.
+    `disturbances=` draws with the set's sim3d magnitudes."""
+
+    simulator = "sim3d"
 
     def __init__(self, *args, **kwargs):
         if kwargs.get("physics") is not None:
@@ -26,7 +29,8 @@ class Bioloid3DEnv(BioloidEnv):
     def _build_model(self, robot: RobotParams):
         from .model import Bioloid3D
         return Bioloid3D(self.terrain, slope_deg=self.slope_deg, robot=robot,
-                         pose=self.gait.stand_pose, rng=self.np_random)
+                         pose=self.gait.stand_pose, rng=self.np_random,
+                         ground=self.episode_disturbances.ground)
 
     def render(self):
         if self.render_mode != "rgb_array" or self.model is None:

@@ -146,6 +146,44 @@ def robot3d(robot: RobotParams = NOMINAL, body: Body3D = NOMINAL_BODY) -> X.Robo
     )
 
 
+# ---- ground changes (sim2d.disturbances.GroundChange) as floor boxes ----
+# With ground changes the floor the robot walks on is a row of static boxes along the walk, one
+# per piece of sim2d.terrain.surface_profile (the same profile as sim2d's floor, the bumps of an
+# uneven floor included, which then are boxes too rather than the height field): a step's riser
+# is the end face of the higher box, a slope's piece a tilted box, a friction patch a box whose
+# friction rules its pad contacts (priority above the pads'). The boxes stand on the floor plane
+# (mjcf's, left as it is), all of it raised so that every box top is at least
+# GROUND_CLEARANCE_M above the plane: no pad ever touches two coincident surfaces.
+GROUND_BOX_THICKNESS_M = 0.05
+GROUND_BOX_HALF_WIDTH_M = 1.0
+GROUND_CLEARANCE_M = 0.005
+_GROUND_ATTRS = 'contype="1" conaffinity="2"'   # as the floor's: the pads' friction rules
+
+
+def ground_boxes(r3: X.Robot3D, scene: X.Scene, floor, changes) -> tuple[str, float]:
+    """(MJCF geoms of the floor boxes, how far the walking surface is raised above the plane)."""
+    from sim2d import terrain as T2
+    pieces = T2.surface_profile(floor, changes)
+    raise_m = GROUND_CLEARANCE_M - min(0.0, min(min(a[1], b[1]) for a, b, _ in pieces))
+    t, mu = GROUND_BOX_THICKNESS_M, r3.friction
+    torsion = 2.0 / 3.0 * r3.body.pad_radius_m * mu     # as the pads' own (sim3d.mjcf._leg)
+    geoms = []
+    for k, ((x0, h0), (x1, h1), scale) in enumerate(pieces):
+        if x0 == x1:
+            continue    # a step's riser: the end face of the higher box beside it
+        angle = math.atan2(h1 - h0, x1 - x0)
+        local = T.rot_about_minus_y(angle)
+        top = np.array([(x0 + x1) / 2, 0.0, (h0 + h1) / 2 + raise_m])
+        centre = scene.origin + scene.rot @ (top - local[:, 2] * t / 2)
+        quat = T.quat_of(scene.rot @ local)
+        half = (math.hypot(x1 - x0, h1 - h0) / 2, GROUND_BOX_HALF_WIDTH_M, t / 2)
+        friction = (f'priority="2" condim="4" friction="{mu * scale:.9g} {torsion * scale:.9g} 0"'
+                    if scale != 1.0 else 'friction="0.1 0.005 0.0001"')
+        geoms.append(f'<geom name="ground_{k}" type="box" size="{X._f(*half)}" pos="{X._f(*centre)}" '
+                     f'quat="{X._f(*quat)}" {_GROUND_ATTRS} {friction} rgba="0.75 0.75 0.7 1"/>')
+    return "\n".join(geoms) + "\n", raise_m
+
+
 def _tilt_cdeg(sin_tilt: float) -> int:
     """A tilt from its sine, in int centidegrees rounded half away from zero (as sim2d's boards)."""
     x = math.asin(-1.0 if sin_tilt < -1.0 else (1.0 if sin_tilt > 1.0 else sin_tilt)) * _CDEG_PER_RAD
@@ -156,13 +194,16 @@ class Bioloid3D:
     """One robot (RobotParams: its differences from the nominal robot) on a terrain, in MuJoCo.
     `rng` (or `seed`) draws the force sensors' noise. latency_s overrides the profile's
     servo_latency_us (the command latency of the servos). accelerated=False runs the servos'
-    physics steps in Python even where the C ones are available (the same results)."""
+    physics steps in Python even where the C ones are available (the same results). `ground`:
+    changes of the floor (sim2d.disturbances.GroundChange) as floor boxes (ground_boxes)."""
 
     def __init__(self, terrain: str = "flat", seed: int = 0, slope_deg: float | None = None,
                  robot: RobotParams = NOMINAL, pose: tuple[int, ...] | None = None,
                  rng: np.random.Generator | None = None, body: Body3D = NOMINAL_BODY,
-                 latency_s: float | None = None, accelerated: bool = True):
+                 latency_s: float | None = None, accelerated: bool = True, ground=()):
         slope = T.slope_for(terrain, slope_deg)
+        if ground and terrain == "seesaw":
+            raise ValueError("ground changes apply to the floor of flat ground and the slopes, not the seesaw's board")
         self.terrain_name = terrain
         self.robot = robot
         self.rng = rng if rng is not None else np.random.default_rng(seed)
@@ -170,7 +211,16 @@ class Bioloid3D:
         self._check_goals(pose)
         self.r3 = robot3d(robot, body)
         self.scene = X.scene_for(terrain, slope)
-        self.mjcf = X.mjcf(self.r3, self.scene)
+        if ground:      # the floor as boxes (bumps included): no height field under them
+            self.r3 = dataclasses.replace(self.r3, floor_bumps=None)
+            boxes, raise_m = ground_boxes(self.r3, self.scene, robot.floor, tuple(ground))
+            self.scene.origin = self.scene.origin + self.scene.rot @ np.array([0.0, 0.0, raise_m])
+            xml = X.mjcf(self.r3, self.scene)
+            if xml.count("<worldbody>\n") != 1:
+                raise Sim3dError("sim3d MJCF: no <worldbody> line to add the floor boxes to")
+            self.mjcf = xml.replace("<worldbody>\n", "<worldbody>\n" + boxes, 1)
+        else:
+            self.mjcf = X.mjcf(self.r3, self.scene)
         self.m = X.model_of(self.mjcf)
         self.d = mujoco.MjData(self.m)
         self._index_model()
@@ -405,6 +455,28 @@ class Bioloid3D:
 
     def _torso_pos(self) -> np.ndarray:
         return self.d.xpos[self._torso]
+
+    def apply_torso_impulse(self, sagittal_Ns: float, lateral_Ns: float) -> None:
+        """A push (sim2d.disturbances.Push): an impulse p on the torso at its centre of mass,
+        horizontal along the terrain (sagittal + forward, lateral + to the robot's left), applied
+        at once between two control periods as sim2d applies it: the joint velocities change by
+        M^-1 J^T p (M the mass matrix, armature included; J the torso's centre-of-mass Jacobian),
+        the articulated robot's own response to that impulse, so the robot's momentum changes by
+        p. (The free joint's velocity += p / mass would push every link alike, feet included;
+        xfrc_applied would need a hook inside the control period's physics steps, run in C.)
+        Computed on a scratch MjData at the robot's pose: self.d changes only in qvel."""
+        if not (sagittal_Ns or lateral_Ns):
+            return
+        m = self.m
+        p = sagittal_Ns * self._forward + lateral_Ns * np.array([0.0, 1.0, 0.0])
+        scratch = mujoco.MjData(m)
+        scratch.qpos[:] = self.d.qpos
+        mujoco.mj_fwdPosition(m, scratch)
+        jacp = np.zeros((3, m.nv))
+        mujoco.mj_jacBodyCom(m, scratch, jacp, None, self._torso)
+        dq = np.zeros((1, m.nv))
+        mujoco.mj_solveM(m, scratch, dq, np.ascontiguousarray((jacp.T @ p).reshape(1, -1)))
+        self.d.qvel[:] += dq[0]
 
     @property
     def distance_m(self) -> float:

@@ -12,10 +12,10 @@ import zlib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "host"))
+sys.path.insert(0, str(ROOT / "protocol"))   # bipedq_core, as python firmware/fuzz/make_seeds.py
 
 from bipedq_core import messages as M  # noqa: E402
-from bipedq.link.framing import encode_frame  # noqa: E402
+from bipedq_core.framing import encode_frame  # noqa: E402
 
 CYCLE = b"\xff\xff\xff"  # fuzz_robot runs a control cycle at this mark
 

@@ -8,6 +8,7 @@ the current folder like any path on a command line:
 |---|---|---|
 | bipedq train --config | configs/NAME.toml | `--config flat_caq` |
 | --robots (train, evaluate, hil, report, sweep files) | configs/robots/NAME.toml | `--robots bioloid` |
+| bipedq train --disturbances | configs/disturbances/NAME.toml | `--disturbances pushes` |
 | bipedq sweep FILE | configs/sweeps/NAME.toml | `bipedq sweep example --out runs/sweep` |
 
 So `--config flat_caq` is the same experiment from any folder, while `--config configs/flat_caq.toml`
@@ -27,6 +28,7 @@ from bipedq.errors import UserError
 CONFIGS = paths.ROOT / "configs"
 ROBOTS = CONFIGS / "robots"
 SWEEPS = CONFIGS / "sweeps"
+DISTURBANCES = CONFIGS / "disturbances"
 
 
 def is_name(name_or_path: str | os.PathLike) -> bool:
@@ -83,3 +85,10 @@ def family_file(name_or_path: str | os.PathLike) -> Path:
     relative to the current folder (sim2d.family.family_path follows the same rule). UserError
     if it is missing."""
     return _resolve(name_or_path, ROBOTS, "robot family", "--robots bioloid")
+
+
+def disturbance_file(name_or_path: str | os.PathLike) -> Path:
+    """A disturbance set (--disturbances): 'pushes' -> configs/disturbances/pushes.toml; a path ->
+    that file, relative to the current folder (sim2d.disturbances.disturbance_path follows the
+    same rule). UserError if it is missing."""
+    return _resolve(name_or_path, DISTURBANCES, "disturbance set", "--disturbances pushes")

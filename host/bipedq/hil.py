@@ -1,12 +1,12 @@
 """Hardware in the loop: the real firmware (native process or QEMU image) on a servo bus served
 by the virtual robot, driven over its host link exactly as a user drives the real robot.
 
-    host (RobotLink) ── pty ── FaultProxy ── pty ── firmware ── pty (servo bus) ── VirtualRobot
+    host (RobotLink) ── pty ── PtyBridge ── pty ── firmware ── pty (servo bus) ── VirtualRobot
                                                    native: --host --bus --flash     (own process:
                                                    QEMU: USART1, USART2, semihosted  sim2d model)
                                                    flash file
 
-The virtual robot lives in its own process so the Python host side (link, proxy) never steals
+The virtual robot lives in its own process so the Python host side (link, bridge) never steals
 its time; the firmware is lock-stepped to it (one SYNC_WRITE = one control period), so a walk is
 deterministic and equals `bipedq.evaluate.evaluate_table` of the same table and seed.
 """
@@ -29,13 +29,10 @@ import numpy as np
 
 from bipedq import paths
 from bipedq.errors import UserError
-from bipedq.faultproxy import FaultProxy, FaultSpec
+from bipedq.bridge import PtyBridge
 from bipedq_core import messages as M
 
 FIRMWARES = ("native", "qemu", "cm530-emu")
-# Link settings of an upload through the fault proxy: at 1%, HELLO (before any round trip is
-# measured) needs many tries; delays of up to 5 ms per byte.
-FAULT_TIMEOUT_S, FAULT_RETRIES, FAULT_DELAY_MAX_S = 0.15, 20, 0.005
 
 
 class HilError(UserError):
@@ -210,7 +207,7 @@ def firmware_path(kind: str) -> Path:
         raise UserError("qemu-system-arm is not installed: run `make setup`")
     if kind == "cm530-emu":
         try:
-            import cm530emu  # noqa: F401  (firmware/emu, needs unicorn)
+            import cm530emu  # noqa: F401  (cm530emu/, needs unicorn)
         except ImportError as exc:
             raise UserError(f"the CM-530 emulator cannot load ({exc}): run `make setup`") from None
     return path
@@ -273,7 +270,8 @@ class Firmware:
 # ---- the rig -------------------------------------------------------------------------------
 
 class HilRig:
-    """Firmware + virtual robot + host link through a (possibly faulty) proxy.
+    """Firmware + virtual robot + host link through a bridge (bipedq.bridge.PtyBridge; the test
+    rigs' bipedq_rigs.rig.FaultRig puts a fault proxy there instead).
 
     with HilRig("native", terrain="flat") as rig:
         with rig.link() as link: ...
@@ -281,7 +279,6 @@ class HilRig:
 
     def __init__(self, firmware: str = "native", terrain: str = "flat", seed: int = 0,
                  workdir: Path | None = None, period_ms: int | None = None,
-                 to_firmware: FaultSpec | None = None, to_host: FaultSpec | None = None, fault_seed: int = 0,
                  robot_params=None, sim: str = "sim2d"):
         firmware_path(firmware)  # fail before starting anything
         self.kind, self.terrain, self.seed = firmware, terrain, seed
@@ -291,11 +288,14 @@ class HilRig:
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix=f"bipedq-hil-{firmware}-"))
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.period_ms = period_ms
-        self._faults = (to_firmware, to_host, fault_seed)
         self.robot: VirtualRobotProcess | None = None
         self.firmware_pty = self.host_pty = None
-        self.proxy: FaultProxy | None = None
+        self.bridge: PtyBridge | None = None
         self.firmware: Firmware | None = None
+
+    def _make_bridge(self, firmware_fd: int, host_fd: int) -> PtyBridge:
+        """What joins the firmware's pty to the host's: a plain bridge."""
+        return PtyBridge(firmware_fd, host_fd)
 
     def __enter__(self) -> "HilRig":
         try:
@@ -313,15 +313,13 @@ class HilRig:
             return self._start_cm530_emu()
         self.robot = VirtualRobotProcess(self.terrain, self.seed, self.robot_params, self.sim)
         self.firmware_pty, self.host_pty = Pty(), Pty()
-        to_fw, to_host, fault_seed = self._faults
-        self.proxy = FaultProxy(self.firmware_pty.master, self.host_pty.master, to_b=to_host, to_a=to_fw,
-                                seed=fault_seed)
-        self.proxy.start()
+        self.bridge = self._make_bridge(self.firmware_pty.master, self.host_pty.master)
+        self.bridge.start()
         self.firmware = Firmware(self.kind, self.firmware_pty.path, self.robot.path, self.workdir, self.period_ms)
         self.power_on()
 
     def _start_cm530_emu(self) -> None:
-        """The cm530 image on the emulated STM32F103RE (firmware/emu/cm530emu): one process is
+        """The cm530 image on the emulated STM32F103RE (cm530emu/): one process is
         the board and the virtual robot on its USART1, lock-stepped in emulated time; its USART3
         is the firmware pty. It is this rig's firmware (kill() = power cut) and robot at once."""
         from cm530emu.rig import EmulatedCm530
@@ -329,17 +327,15 @@ class HilRig:
         if self.sim != "sim2d":
             raise UserError(f"--firmware cm530-emu serves sim2d's virtual robot on its bus, not {self.sim}")
         self.firmware_pty, self.host_pty = Pty(), Pty()
-        to_fw, to_host, fault_seed = self._faults
-        self.proxy = FaultProxy(self.firmware_pty.master, self.host_pty.master, to_b=to_host, to_a=to_fw,
-                                seed=fault_seed)
-        self.proxy.start()
+        self.bridge = self._make_bridge(self.firmware_pty.master, self.host_pty.master)
+        self.bridge.start()
         self.firmware = self.robot = EmulatedCm530(self.firmware_pty.path, self.workdir / FLASH_FILE_NAME,
                                                    self.terrain, self.seed, self.robot_params, workdir=self.workdir)
         self.power_on()
 
     @property
     def host_url(self) -> str:
-        """What RobotLink opens: the host end of the link, past the proxy."""
+        """What RobotLink opens: the host end of the link, past the bridge."""
         return self.host_pty.path
 
     def link(self, timeout_s: float = 1.0, retries: int = 5):
@@ -351,9 +347,6 @@ class HilRig:
         self.firmware.start()
         if wait:
             self.wait_booted()
-
-    def power_cut(self) -> None:
-        self.firmware.kill()
 
     def wait_booted(self, timeout_s: float = BOOT_TIMEOUT_S) -> M.Info:
         """Hello until the firmware answers (QEMU takes a moment to boot)."""
@@ -370,36 +363,11 @@ class HilRig:
                         raise HilError(f"the {self.kind} firmware did not answer hello within {timeout_s:.0f} s "
                                            f"(logs in {self.workdir})") from None
 
-    def inject_garbage(self, data: bytes) -> None:
-        """Bytes straight onto the firmware's host link (past the proxy's faults)."""
-        self.proxy.inject_to_a(data)
-
-    def set_faults(self, to_firmware: FaultSpec | None = None, to_host: FaultSpec | None = None) -> None:
-        self.proxy.set_faults(to_b=to_host, to_a=to_firmware)
-
-    def faulty_upload(self, p: float, table: bytes, time_limit_s: float | None = None) -> tuple[str, dict, float]:
-        """Upload `table` with every fault at per-byte probability p each way (delays up to
-        FAULT_DELAY_MAX_S) and return ('completed' or 'failed: why', the link's transfer stats,
-        seconds). The faults stay on; set_faults() clears them."""
-        from bipedq.link.client import LinkError
-        spec = FaultSpec.uniform(p, FAULT_DELAY_MAX_S)
-        self.set_faults(to_firmware=spec, to_host=spec)
-        started = time.monotonic()
-        link = self.link(timeout_s=FAULT_TIMEOUT_S, retries=FAULT_RETRIES)
-        try:
-            link.upload_table(table, time_limit_s=time_limit_s)
-            outcome = "completed"
-        except LinkError as e:
-            outcome = f"failed: {e}"
-        finally:
-            link.close()
-        return outcome, link.transfer_stats, time.monotonic() - started
-
     def close(self) -> None:
         if self.firmware:
             self.firmware.kill()
-        if self.proxy and self.proxy.is_alive():
-            self.proxy.stop()
+        if self.bridge and self.bridge.is_alive():
+            self.bridge.stop()
         for p in (self.firmware_pty, self.host_pty):
             if p:
                 p.close()

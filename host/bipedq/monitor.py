@@ -255,7 +255,7 @@ def monitor(frames: Iterable[M.Telemetry], *, divider: int = 1, record: Path | N
 def listen(port, silence_s: float = 5.0) -> Iterator[M.Telemetry]:
     """Telemetry decoded from an open pyserial port without sending anything (another program
     drives the robot, or a recorded byte stream is replayed). Ends after silence_s of quiet."""
-    from bipedq.link.framing import Framer, Received
+    from bipedq_core.framing import Framer, Received
 
     framer = Framer()
     quiet_since = time.monotonic()

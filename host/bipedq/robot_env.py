@@ -22,8 +22,8 @@ from bipedq_core import chain
 from bipedq_core import messages as M
 from bipedq_core import profile as P
 from bipedq_core import task
-from sim2d.env import BIAS_LIMIT_CDEG, bioloid_spaces, reward_eq9  # imported here, not on the first
-from sim2d.terrain import SEESAW_FINISH_M                          # step: the gait waits for no import
+from bipedq_core.task import (BIAS_LIMIT_CDEG, SEESAW_FINISH_M, bioloid_spaces,  # imported here, not on
+                              reward_eq9)                        # the first step: the gait waits for no import
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
 FIRST_REPORT_TIMEOUT_S = 5.0      # EPISODE_START -> the report of phase 1 (settling: 0.3 s of gait)
@@ -50,7 +50,7 @@ class RobotEnv(gym.Env):
     forces (bandwidth, docs/protocol.md); TELEMETRY and `bipedq monitor` do.
 
     ## Rewards
-    Eq. 9 from the next report's ZMP and state (sim2d.env.reward_eq9), -10 on a fall.
+    Eq. 9 from the next report's ZMP and state (bipedq_core.task.reward_eq9), -10 on a fall.
 
     ## Starting State
     reset() ends a walk in progress (EPISODE_STOP: the robot stands), calls `reset_robot`
@@ -84,7 +84,7 @@ class RobotEnv(gym.Env):
         self.distance_probe = distance_m
         self.report_timeout_s = report_timeout_s
         self.robot_id = robot_id
-        self.observation_space, self.action_space = bioloid_spaces()   # sim2d's BioloidEnv's
+        self.observation_space, self.action_space = bioloid_spaces()   # every env's (bipedq_core.task)
         self.report: M.PhaseReport | None = None   # the report the last observation came from
         self.walking = False
         self.reports_seen = 0                      # every PHASE_REPORT taken (tests, logs)
@@ -222,7 +222,7 @@ def parse_action(action) -> tuple[int, tuple[int, ...]]:
 
 
 def reward_of(report: M.PhaseReport, phase: int, reward_lambda: float) -> float:
-    """Eq. 9 of the phase that ran (sim2d.env.reward_eq9), from the report that followed it."""
+    """Eq. 9 of the phase that ran (bipedq_core.task.reward_eq9), from the report that followed it."""
     perception = chain.Perception(support_foot=report.support_foot, state=report.state,
                                   zmp_x_dmm=report.zmp_x_dmm, zmp_y_dmm=report.zmp_y_dmm,
                                   fallen=bool(report.flags & M.PhaseFlags.FALLEN))

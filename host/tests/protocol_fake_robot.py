@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from bipedq_core import messages as M
-from bipedq.link.framing import Framer, Received, encode_frame
+from bipedq_core.framing import Framer, Received, encode_frame
 
 
 @dataclass

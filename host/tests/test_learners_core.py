@@ -10,6 +10,7 @@ import pytest
 from bipedq.cli import main
 from bipedq.errors import UserError
 from bipedq.learners import common
+from bipedq.training import episode_loop
 from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.common import Decision
 from bipedq.learners.daq import DAQ, DAQConfig
@@ -194,9 +195,9 @@ def test_ktl_scores_an_episode_that_ends_crossed_by_eq10_not_as_a_fall():
 
 def test_the_best_policy_prefers_a_crossing_to_a_longer_walk_that_falls():
     best, learner = Finalists(), DAQ()
-    best.offer(25, common.EpisodeResult(25, 78, 0.69, True, -12.0, 0), learner)
-    best.offer(50, common.EpisodeResult(50, 71, 0.71, False, -3.0, 0, crossed=True), learner)
-    best.offer(75, common.EpisodeResult(75, 100, 0.65, False, -4.0, 0), learner)   # slow, no cross
+    best.offer(25, episode_loop.EpisodeResult(25, 78, 0.69, True, -12.0, 0), learner)
+    best.offer(50, episode_loop.EpisodeResult(50, 71, 0.71, False, -3.0, 0, crossed=True), learner)
+    best.offer(75, episode_loop.EpisodeResult(75, 100, 0.65, False, -4.0, 0), learner)   # slow, no cross
     assert (best.table.episode, best.table.crossed) == (50, True)
 
 
@@ -205,7 +206,7 @@ def test_finalists_keep_the_best_evaluations_earlier_first_on_ties_and_survive_a
     for episode, steps, distance in [(0, 280.0, 2.1), (25, 300.0, 2.0), (50, 250.0, 3.0),
                                      (75, 300.0, 2.0), (100, 290.0, 1.0), (125, 300.0, 2.5)]:
         learner.q[:] = episode          # each evaluation's policy is told apart by its Q
-        finalists.offer(episode, common.EpisodeResult(episode, int(steps), distance, False, 0.0, 0), learner)
+        finalists.offer(episode, episode_loop.EpisodeResult(episode, int(steps), distance, False, 0.0, 0), learner)
     assert [c.episode for c in finalists.kept] == [125, 25, 75]   # 75 ties 25: the earlier stays ahead
     assert finalists.table.episode == 125 and np.all(finalists.table.arrays["q"] == 125)
     finalists.chosen = finalists.kept[2]                         # as confirm_finalists would
@@ -228,7 +229,7 @@ def test_ktl_learns_which_experience_suits_each_seesaw_stage():
     ktl = KTL([_expert(+1), _expert(-1)])
     env = toy_factory("seesaw", 0.3)
     for ep in range(80):
-        common.run_episode(env, ktl, ep, seed=3, max_steps=30)
+        episode_loop.run_episode(env, ktl, ep, seed=3, max_steps=30)
     assert np.argmax(ktl.ktl_q[0]) == 0 and np.argmax(ktl.ktl_q[2]) == 1
 
 

@@ -10,6 +10,7 @@ from learners_toyenv import ToyEnv, toy_factory
 
 from bipedq.errors import UserError
 from bipedq.learners import common
+from bipedq.training import episode_loop
 from bipedq import training
 from bipedq.learners.daq import DAQ
 
@@ -27,7 +28,7 @@ def test_a_step_flagged_fallback_is_not_learned_from(monkeypatch):
     learned = []
     daq_learn = DAQ.learn
     monkeypatch.setattr(DAQ, "learn", lambda self, *a: (learned.append(a), daq_learn(self, *a)))
-    r = common.run_episode(FallbackEveryOther(), DAQ(), 0, 0, 40)
+    r = episode_loop.run_episode(FallbackEveryOther(), DAQ(), 0, 0, 40)
     assert r.steps > 2
     assert r.fallback_steps == r.steps // 2
     assert len(learned) == r.steps - r.fallback_steps

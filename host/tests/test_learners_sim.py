@@ -11,6 +11,8 @@ import pytest
 from bipedq.cli import main
 from bipedq.evaluate import evaluate_table, load_table
 from bipedq.learners import common
+from bipedq import envs
+from bipedq.training import episode_loop
 from bipedq.training import RunConfig, read_checkpoint, read_eval_log, read_log, train
 from bipedq_core import task
 
@@ -134,15 +136,15 @@ def test_ktl_learns_a_switch_that_crosses_the_seesaw_where_no_experience_does():
     # 0-4). Seed 1 is one that learns; the test breaks if that learning breaks.
     from sim2d.terrain import SEESAW_FINISH_M
     from bipedq.learners.ktl import KTL, Experience
-    env = common.make_env("seesaw")
+    env = envs.make_env("seesaw")
     experiences = [Experience.constant(a) for a in (2, 10, 15)]
     for e in experiences:
-        alone = common.evaluate_greedy(env, KTL([e]), 0, 0, 100)
+        alone = episode_loop.evaluate_greedy(env, KTL([e]), 0, 0, 100)
         assert not alone.crossed and alone.distance_m < SEESAW_FINISH_M, (e.source, alone)
     ktl = KTL(experiences)
     for episode in range(100):
-        common.run_episode(env, ktl, episode, seed=1, max_steps=100)
-    walk = common.evaluate_greedy(env, ktl, 100, 1, 100)
+        episode_loop.run_episode(env, ktl, episode, seed=1, max_steps=100)
+    walk = episode_loop.evaluate_greedy(env, ktl, 100, 1, 100)
     assert not walk.fallen and walk.crossed and walk.distance_m >= SEESAW_FINISH_M, (walk, ktl.ktl_q)
     switch = [int(q.argmax()) for q in ktl.ktl_q]      # stage (rising, level, falling) -> experience
     assert len(set(switch)) > 1, switch                 # a switch, not one experience throughout
@@ -186,7 +188,7 @@ FAMILY_HYPER = {"decay_T": task.decay_T_for(FAMILY_EPISODES), "prior_action": 14
 def _family_full(table, count=50) -> int:
     from bipedq import robustness
     from bipedq.evaluate import table_policy
-    robots = common.load_robot_family("bioloid").held_out(count)
+    robots = envs.load_robot_family("bioloid").held_out(count)
     return robustness.walk_robots(table_policy(table), "t", "flat", robots, 300).full
 
 
@@ -219,8 +221,8 @@ def test_an_evaluation_stops_early_only_when_walking_every_robot_would_not_make_
     from bipedq.learners.daq import DAQ, DAQConfig
     from bipedq.training import Judgement, SelectionJudge
     cfg = RunConfig("daq", "flat", 1, 0, max_steps=80, robots="bioloid")
-    env = common.make_env("flat", cfg.reward_lambda, robots="bioloid")
-    robots = common.load_robot_family("bioloid").selection(8)
+    env = envs.make_env("flat", cfg.reward_lambda, robots="bioloid")
+    robots = envs.load_robot_family("bioloid").selection(8)
     learner = DAQ(DAQConfig(prior_action=10.0))           # a constant action: falls on 3 of the 8
     full = SelectionJudge(robots).judge(env, learner, 0, cfg)
     key = lambda j: (j.crossed, j.steps, j.distance_m)  # noqa: E731
@@ -280,16 +282,17 @@ def test_a_family_runs_table_is_the_finalist_that_walks_best_on_fresh_robots(tmp
     assert len(chosen) == 1 and fresh(chosen[0]) == max(fresh(r) for r in rows)
     meta, _ = read_checkpoint(tmp_path / "checkpoint.npz")
     assert meta["best"]["episode"] == int(chosen[0]["episode"])         # table.bin's policy
-    family = common.load_robot_family("bioloid")
+    family = envs.load_robot_family("bioloid")
     assert not set(map(repr, family.confirmation(3))) & set(map(repr, family.selection(3) + family.held_out(3)))
 
 
 def test_a_blend_is_the_family_gait_moved_toward_another_action_only_where_it_walks_better():
     from bipedq import robustness as R
+    from bipedq.training import priors as P
     from bipedq.evaluate import constant_policy
-    family = common.load_robot_family("bioloid")
+    family = envs.load_robot_family("bioloid")
     count, steps = 4, 40
-    action, bias = R.best_family_blend("flat", family, steps, count=count)
+    action, bias = P.best_family_blend("flat", family, steps, count=count)
     assert action == R.best_family_constant("flat", family, steps)
     robots = family.selection(count)
 
@@ -297,7 +300,7 @@ def test_a_blend_is_the_family_gait_moved_toward_another_action_only_where_it_wa
         w = R.walk_robots(constant_policy(action, b), "", "flat", robots, steps)
         return w.full, float(np.mean(w.distance_m))
     if any(bias):
-        assert bias in {R.blend_bias(action, t, s) for t in range(16) if t != action for s in R.BLEND_SHARES}
+        assert bias in {P.blend_bias(action, t, s) for t in range(16) if t != action for s in P.BLEND_SHARES}
         assert max(map(abs, bias)) <= 300 and score(bias) > score((0,) * 7)
     else:
         assert bias == (0,) * 7
@@ -314,7 +317,7 @@ def test_evaluate_walks_a_prior_bias_runs_starting_gait_beside_the_table(tmp_pat
     line = next(x for x in out.splitlines() if "action 14 + bias" in x)
     from bipedq import robustness as R
     from bipedq.evaluate import constant_policy
-    robots = common.load_robot_family("bioloid").held_out(2)
+    robots = envs.load_robot_family("bioloid").held_out(2)
     walks = R.walk_robots(constant_policy(14, bias), "action 14 + bias", "flat", robots, 20)
     assert line.strip().startswith(walks.line().strip()) and "the gait the run started from" in line
 
@@ -329,11 +332,11 @@ def test_evaluate_walks_a_per_phase_prior_runs_starting_gait_beside_the_table(tm
     line = next(x for x in capsys.readouterr().out.splitlines() if "actions 1,13,0,14,14,14,14" in x)
     from bipedq import robustness as R
     from bipedq.evaluate import phase_gait_policy, walk
-    robots = common.load_robot_family("bioloid").held_out(2)
+    robots = envs.load_robot_family("bioloid").held_out(2)
     walks = R.walk_robots(phase_gait_policy(gait), "actions 1,13,0,14,14,14,14", "flat", robots, 30)
     assert line.strip().startswith(walks.line().strip()) and "the gait the run started from" in line
     # the gait is what it says: each phase its own action, whatever the robot feels
-    r = walk(phase_gait_policy(gait), common.make_env("flat"), "flat", 0, 15, robot=robots[0])
+    r = walk(phase_gait_policy(gait), envs.make_env("flat"), "flat", 0, 15, robot=robots[0])
     assert r.actions[:8] == [1, 13, 0, 14, 14, 14, 14, 13]     # phase 1 starts the walk only
 
 
@@ -345,8 +348,8 @@ def test_the_phase_gait_search_keeps_only_changes_that_walk_its_robots_better():
     spec = importlib.util.spec_from_file_location("phase_gait", path)
     pg = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pg)
-    env, steps = common.make_env("flat"), 40
-    robots = common.load_robot_family("bioloid").selection(4)
+    env, steps = envs.make_env("flat"), 40
+    robots = envs.load_robot_family("bioloid").selection(4)
     whole = lambda acts: pg.judge(acts, env, robots, range(len(robots)), steps)[:2]   # noqa: E731
     start = (10,) * 7                            # a constant that falls on some of them
     best, key = pg.search(env, robots, start, [10, 12, 14], steps, passes=2, echo=lambda *_: None)
@@ -381,7 +384,7 @@ def test_the_family_constant_is_the_best_of_every_action_walked_on_every_robot(t
     # best_family_constant stops walking an action once it cannot pass the best: the choice
     # is family_constant_scores()'s argmax all the same (crossings on the seesaw).
     from bipedq import robustness as R
-    family = common.load_robot_family("bioloid")
+    family = envs.load_robot_family("bioloid")
     count = 6
     scores = R.family_constant_scores(terrain, family, steps, count)
     best = max(range(16), key=lambda a: (*scores[a], -a))
@@ -400,13 +403,13 @@ def test_a_greedy_evaluation_through_walk_fixed_is_the_step_by_step_episode(caq_
     caq.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])
     learners = [caq, KTL([load_experience(out), load_experience(out)])]
     learners[1].ktl_q[:] = [[0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
-    env = common.make_env(terrain, robots="bioloid")
-    robots = common.load_robot_family("bioloid").held_out(4)
+    env = envs.make_env(terrain, robots="bioloid")
+    robots = envs.load_robot_family("bioloid").held_out(4)
     for learner in learners:
         for k, robot in enumerate(robots + [None]):
             rng = common.EpisodeDraws(np.random.default_rng([0, k, 2]))
-            stepwise = common._episode(env, learner, k, 0, 60, rng, False, True, robot)
-            assert common.evaluate_greedy(env, learner, k, 0, 60, robot=robot) == stepwise
+            stepwise = episode_loop._episode(env, learner, k, 0, 60, rng, False, True, robot)
+            assert episode_loop.evaluate_greedy(env, learner, k, 0, 60, robot=robot) == stepwise
 
 
 @pytest.mark.parametrize("terrain", ["flat", "seesaw"])
@@ -424,14 +427,14 @@ def test_a_training_episode_through_walk_learning_is_the_step_by_step_episode(ca
         caq.load_arrays(read_checkpoint(out / "checkpoint.npz")[1])
         return [daq, caq, KTL(experiences)]
 
-    env = common.make_env(terrain, robots="bioloid")
+    env = envs.make_env(terrain, robots="bioloid")
     walked = []
     for learn in (True, False):
         for fast, stepwise in zip(learners(), learners()):
             for episode in range(4):
                 rng = common.episode_rng(5, episode)
-                expected = common._episode(env, stepwise, episode, 5, 80, rng, learn, False)
-                assert common.run_episode(env, fast, episode, 5, 80, learn) == expected
+                expected = episode_loop._episode(env, stepwise, episode, 5, 80, rng, learn, False)
+                assert episode_loop.run_episode(env, fast, episode, 5, 80, learn) == expected
                 walked.append((expected.steps, expected.random_steps))
             for name, array in stepwise.arrays().items():
                 assert np.array_equal(fast.arrays()[name], array), name
@@ -448,8 +451,8 @@ def test_a_table_or_gait_walked_through_walk_fixed_is_the_step_by_step_walk(caq_
     out, _ = caq_flat
     policies = [table_policy(load_table(out)), constant_policy(3), phase_gait_policy([1, 13, 0, 14, 14, 14, 14]),
                 fixed_switch([load_experience(out), load_experience(out)], (1, 0, 1))]
-    env = common.make_env(terrain, robots="bioloid")
-    robots = common.load_robot_family("bioloid").held_out(4)
+    env = envs.make_env(terrain, robots="bioloid")
+    robots = envs.load_robot_family("bioloid").held_out(4)
     walked = []
     for policy in policies:
         assert isinstance(policy, FixedPolicy)
@@ -467,7 +470,7 @@ def test_sim3d_walks_a_fixed_policy_through_its_python_loop_as_step_by_step(caq_
     from bipedq.evaluate import load_table, table_policy, walk
     out, _ = caq_flat
     policy = table_policy(load_table(out))
-    env = common.make_env("flat", sim="sim3d")
+    env = envs.make_env("flat", sim="sim3d")
     fixed = walk(policy, env, "flat", seed=2, max_steps=40)
     assert fixed == walk(lambda obs: policy(obs), env, "flat", seed=2, max_steps=40)
     assert fixed.steps > 5

@@ -1,5 +1,5 @@
 """The link's modules import one way and keep to each other's public names: port.py under
-session.py (LinkSession: requests, replies, seq) under transfer.py (TableTransfer) and
+channel.py (Channel: requests, replies, seq) under transfer.py (TableTransfer) and
 client.py (RobotLink). Read from the source with `ast`, so an import inside a function or under
 TYPE_CHECKING counts as much as one at the top (as sim2d/tests/test_sim2d_imports.py guards the
 packages)."""
@@ -14,7 +14,7 @@ PACKAGE = "bipedq.link"
 LINK_DIR = Path(bipedq.link.__path__[0])
 
 # Each module may import only modules of a lower layer.
-LAYERS = {"framing": 0, "pacing": 0, "port": 0, "session": 1, "transfer": 2, "client": 3, "__init__": 4}
+LAYERS = {"pacing": 0, "port": 0, "channel": 1, "transfer": 2, "client": 3, "__init__": 4}
 
 
 def parse_modules(link_dir: Path = LINK_DIR) -> dict[str, ast.Module]:
@@ -132,7 +132,7 @@ def foreign_private_uses(trees: dict[str, ast.Module]) -> list[str]:
 
 def test_every_link_module_is_parsed_and_layered():
     trees = parse_modules()
-    assert {"framing", "pacing", "port", "session", "transfer", "client"} <= set(trees)
+    assert {"pacing", "port", "channel", "transfer", "client"} <= set(trees)
     unplaced = sorted(set(trees) - set(LAYERS))
     assert not unplaced, f"new link modules {unplaced}: give them a layer in LAYERS"
 
@@ -142,8 +142,8 @@ def test_the_link_modules_import_one_way():
     assert find_cycle(graph) is None, f"import cycle in bipedq.link: {' -> '.join(find_cycle(graph))}"
     upward = sorted(f"{m} imports {n}" for m, deps in graph.items() for n in deps if LAYERS[n] >= LAYERS[m])
     assert not upward, f"imports against the layers {LAYERS}: {upward}"
-    assert "client" not in graph["transfer"] and {"session", "transfer"} <= graph["client"]
-    assert graph["session"] & {"transfer", "client"} == set()
+    assert "client" not in graph["transfer"] and {"channel", "transfer"} <= graph["client"]
+    assert graph["channel"] & {"transfer", "client"} == set()
 
 
 def test_no_link_module_imports_another_inside_a_function():
@@ -154,7 +154,7 @@ def test_no_link_module_touches_another_modules_private_names():
     trees = parse_modules()
     assert foreign_private_uses(trees) == []
     source = (LINK_DIR / "transfer.py").read_text()
-    assert "link._" not in source and "session._" not in source
+    assert "link._" not in source and "channel._" not in source
 
 
 def test_the_guard_sees_a_cycle_hidden_in_a_function_and_a_private_call():

@@ -13,7 +13,7 @@ from bipedq import monitor as mon
 from bipedq.cli import main
 from bipedq_core import messages as M
 from bipedq_core import profile as P
-from bipedq.link.framing import encode_frame
+from bipedq_core.framing import encode_frame
 
 
 def telemetry(cycle: int, **kw) -> M.Telemetry:

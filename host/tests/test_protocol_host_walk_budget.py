@@ -1,7 +1,7 @@
 """The host-driven walk's link budget (docs/protocol.md "Host-driven walk"): one phase's
 exchange, every frame with its framing (COBS, delimiter, header, CRC), fits in 10% of the
 shortest gait phase at 57,600 baud."""
-from bipedq.link.framing import encode_frame
+from bipedq_core.framing import encode_frame
 from bipedq_core import messages as M
 from bipedq_core import profile as P
 

@@ -1,4 +1,4 @@
-"""The report's numbers and verdicts (bipedq.report.metrics) on small synthetic logs and walks:
+"""The report's numbers and verdicts (bipedq.experiments.report.metrics) on small synthetic logs and walks:
 no training, no simulator."""
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bipedq import report
-from bipedq.report import markdown, metrics
-from bipedq.report.runs import CAQ_EXPERIMENTS, SEESAW_RUNS, TABLE_RUNS, NominalWalk, RunData, TableRobustness
+from bipedq.experiments import report
+from bipedq.experiments.report import markdown, metrics
+from bipedq.experiments.report.runs import CAQ_EXPERIMENTS, SEESAW_RUNS, TABLE_RUNS, NominalWalk, RunData, TableRobustness
 from bipedq.robustness import OneAtATime, Robustness, Walks
 
 EPISODES = 40
@@ -216,7 +216,7 @@ def test_a_kept_robustness_file_is_judged_by_its_terrain_task(tmp_path, terrain,
     # robustness-FAMILY.json keeps each robot's phases and crossing; reading it back, a seesaw
     # walk is full only if it crossed, any other terrain's when it walked every phase
     import json
-    from bipedq.report.runs import load_robustness
+    from bipedq.experiments.report.runs import load_robustness
     walk = {"steps": 100, "distance_m": 0.5, "fallen": False, "crossed": False}
     walks = {"name": "t", "max_steps": 100, "steps": [100, 80, 100], "distance_m": [0.5, 0.7, 0.4],
              "crossed": [False, True, False] if terrain == "seesaw" else [False] * 3}
@@ -233,7 +233,7 @@ def test_a_kept_robustness_file_is_judged_by_its_terrain_task(tmp_path, terrain,
 def test_each_terrains_constant_gaits_are_one_job_that_its_tables_judgements_wait_for(tmp_path):
     # The constant gaits do not depend on the table: the report walks them once per terrain
     # (runs/baselines-FAMILY/TERRAIN.json) and every held-out judgement reads that file.
-    from bipedq.report.runs import jobs_of
+    from bipedq.experiments.report.runs import jobs_of
     jobs = {j.key: j for j in jobs_of(SCHEDULE, tmp_path)}
     baselines = {k for k in jobs if k.startswith("baselines:")}
     assert baselines == {f"baselines:{t}" for t in set(TABLE_RUNS.values())}

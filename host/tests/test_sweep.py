@@ -18,8 +18,8 @@ import pytest
 
 from bipedq.cli import main
 from bipedq.errors import UserError
-from bipedq.sweep import executor, grid
-from bipedq.sweep.view import PlainView
+from bipedq.experiments.sweep import executor, grid
+from bipedq.experiments.sweep.view import PlainView
 
 pytest.importorskip("sim2d")
 ROOT = Path(__file__).resolve().parents[2]
@@ -446,7 +446,7 @@ def _train_held_at_its_first_checkpoint(run, progress):
     came back and before the run could end, however fast the machine. (The wait is bounded only
     so that a driver that never stops it fails the test instead of hanging it.)"""
     from unittest import mock
-    from bipedq.sweep.jobs import train_job
+    from bipedq.experiments.sweep.jobs import train_job
     from bipedq.training import train
     loop = sys.modules[train.__module__]          # where the episode loop looks save_checkpoint up
     save = loop.save_checkpoint

@@ -12,7 +12,7 @@ from cobs import cobs as reference_cobs
 from bipedq_core import chain
 from bipedq_core import profile as P
 from bipedq_core import messages as M
-from bipedq.link import framing as F
+from bipedq_core import framing as F
 from bipedq.paths import VECTORS
 
 

@@ -1,4 +1,4 @@
-"""sim2d.gait.GaitTable's start hook (scripts/start_transient.py): the first gait cycles' own
+"""sim2d.gait.GaitTable's start hook (docs/experiments/gentler-start.md): the first gait cycles' own
 keyframes and phase cycles and a longer settle are used when given, and the default gait (no
 start cycles, no extra settle) is walked exactly as before."""
 import numpy as np

@@ -70,11 +70,11 @@ def test_stepping_after_the_episode_ended_says_so():
 
 def test_the_host_trains_and_evaluates_on_sim3d_when_asked():
     from bipedq.errors import UserError
-    from bipedq.learners import common
-    assert isinstance(common.make_env("flat", sim="sim3d"), Bioloid3DEnv)
-    assert type(common.make_env("flat")) is sim2d.BioloidEnv
+    from bipedq import envs
+    assert isinstance(envs.make_env("flat", sim="sim3d"), Bioloid3DEnv)
+    assert type(envs.make_env("flat")) is sim2d.BioloidEnv
     with pytest.raises(UserError, match="unknown simulator 'sim4d'"):
-        common.make_env("flat", sim="sim4d")
+        envs.make_env("flat", sim="sim4d")
 
 
 def test_a_gif_of_a_sim3d_walk_is_rendered_offscreen(tmp_path):

@@ -5,11 +5,11 @@ import importlib.util
 import shutil
 import subprocess
 
+import sim3d  # noqa: F401  (the GL backend, before mujoco is imported: see conftest.py)
 import mujoco
 import numpy as np
 import pytest
 
-import sim3d  # noqa: F401  (the GL backend before mujoco renders anything)
 from sim2d.robot import NOMINAL
 from sim3d import make_models as MM
 from sim3d import mjcf as X

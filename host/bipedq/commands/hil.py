@@ -73,11 +73,11 @@ def run(args) -> int:
     table = args.table / "table.bin" if args.table.is_dir() else args.table
     if not table.is_file():
         raise UserError(f"{table}: no such table file (train first: bipedq train ... --out DIR)")
-    from bipedq.learners.common import check_sim
+    from bipedq.envs import check_sim
     check_sim(args.robot)
     robot = None
     if args.robots:
-        from bipedq.learners.common import load_robot_family
+        from bipedq.envs import load_robot_family
         robot = load_robot_family(args.robots).held_out(args.robot_index + 1)[args.robot_index]
     cmp, facts = run_hil(args.firmware, table, args.terrain, args.steps, seed=args.seed, period_ms=args.period_ms,
                          robot_params=robot, sim=args.robot)

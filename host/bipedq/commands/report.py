@@ -47,10 +47,11 @@ def run(args) -> int:
     import dataclasses
     from pathlib import Path
 
-    from bipedq import report, runlock
+    from bipedq import runlock
+    from bipedq.experiments import report
     from bipedq.errors import UserError
-    from bipedq.learners import common
-    from bipedq.report import runs as report_runs
+    from bipedq import envs
+    from bipedq.experiments.report import runs as report_runs
     schedule = report.QUICK if args.quick else report.FULL
     if args.seeds is not None:
         if args.seeds < 1:
@@ -59,7 +60,7 @@ def run(args) -> int:
     if args.jobs < 1:
         raise UserError("--jobs must be at least 1")
     if args.robots:
-        common.load_robot_family(args.robots)     # a clear error before anything trains
+        envs.load_robot_family(args.robots)     # a clear error before anything trains
         schedule = dataclasses.replace(schedule, robots=args.robots)
     # Every default is in the current folder, never the checkout's: the committed
     # docs/replication.md is rewritten only when asked for (--doc docs/replication.md).
@@ -80,7 +81,7 @@ def run(args) -> int:
                             f"({', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}): run without "
                             "--no-train first, which trains only the missing ones")
     wall = None
-    from bipedq.sweep import executor
+    from bipedq.experiments.sweep import executor
     runner = executor.RayRunner(args.ray) if args.ray else executor.LocalRunner(args.jobs)
     # The report's command as typed in the folder it ran in: the one line that writes this doc again.
     command = "bipedq report" + (" --quick" if args.quick else "") + (

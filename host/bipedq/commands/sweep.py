@@ -31,8 +31,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from bipedq.sweep import executor, grid
-    from bipedq.sweep.view import make_view
+    from bipedq.experiments.sweep import executor, grid
+    from bipedq.experiments.sweep.view import make_view
     from bipedq import options, runlock
     from bipedq.errors import UserError
     sweep = grid.load_sweep(args.file)

@@ -14,6 +14,7 @@ def register(sub) -> None:
         "table.bin (for bipedq upload).",
         examples=["bipedq train --config configs/flat_caq_family.toml --out runs/flat   # over a family of builds",
                   "bipedq train --algo caq --terrain flat --episodes 2500 --seed 0 --out runs/flat_caq",
+                  "bipedq train --config flat_caq_two_sims --out runs/flat_two   # sim2d and sim3d, pushed",
                   "bipedq train --hil native --algo caq --terrain flat --episodes 20 --init runs/flat_caq "
                   "--out runs/flat_caq_hil"])
     p.add_argument("--config", metavar="TOML", help="an experiment file (configs/*.toml); "
@@ -41,8 +42,17 @@ def register(sub) -> None:
                    "evaluations (the untrained policy competes too) walk again at the end on as "
                    "many fresh robots as --selection-robots; the best there becomes table.bin "
                    "(finalists.csv; default: 5)")
-    p.add_argument("--sim", choices=["sim2d", "sim3d"], help="the simulator to train on: sim2d "
-                   "or sim3d, the independent MuJoCo robot (docs/sim3d.md; default: sim2d)")
+    p.add_argument("--sim", metavar="SIM[,SIM]", help="the simulator to train on: sim2d or sim3d, "
+                   "the independent MuJoCo robot (docs/sim3d.md), or both, sim2d,sim3d: one learner "
+                   "on episodes of each, and the greedy evaluations that choose table.bin walk every "
+                   "robot on each (default: sim2d)")
+    p.add_argument("--sim3d-share", type=float, metavar="S", help="with --sim sim2d,sim3d: the share "
+                   "of the episodes walked on sim3d, in [0, 1] (default: 0.5; episode k is sim3d's "
+                   "when floor((k+1)S) > floor(kS): 0.5 alternates)")
+    p.add_argument("--disturbances", metavar="SET", help="train under a disturbance set "
+                   "(configs/disturbances/NAME.toml, e.g. pushes, or a path): each episode walks a "
+                   "draw of it, and the greedy evaluations that choose table.bin its selection "
+                   "draws (finalists its confirmation draws)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a learner parameter, e.g. --set decay_T=50 (a vector as a comma list)")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
@@ -97,6 +107,7 @@ FLAG_FIELDS = (("--algo", "algo", "algo"), ("--terrain", "terrain", "terrain"),
                ("--eval-every", "eval_every", "eval_every"), ("--robots", "robots", "robots"),
                ("--selection-robots", "selection_robots", "selection_robots"),
                ("--finalists", "finalists", "finalists"), ("--sim", "sim", "sim"),
+               ("--sim3d-share", "sim3d_share", "sim3d_share"), ("--disturbances", "disturbances", "disturbances"),
                ("--init", "init", "init"), ("--explore-from", "explore_from", "episode_offset"))
 
 
@@ -183,6 +194,12 @@ def _train_on_robot(cfg, args, progress: bool):
         raise UserError(f"--wait-ms must be 0..255, not {args.wait_ms}")
     if cfg.robots:
         raise UserError("--robots trains over a simulated family; on a robot (--port, --hil) the robot is the one there")
+    if len(cfg.sims) > 1:
+        raise UserError(f"--sim {cfg.sim} trains over both simulators; on a robot (--port, --hil) one "
+                        "physics walks: give --sim sim2d or --sim sim3d")
+    if cfg.disturbances:
+        raise UserError("--disturbances draws pushes and ground in a simulator; on a robot (--port, --hil) "
+                        "the disturbances are the ones there")
     common = dict(resume=args.resume, progress=progress, wait_ms=args.wait_ms, on_host_lost=args.on_host_lost,
                   generation=args.generation)
     if args.port:

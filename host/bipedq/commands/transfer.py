@@ -46,12 +46,12 @@ def run(args) -> int:
 
     from tqdm import tqdm
 
-    from bipedq import transfer as X
+    from bipedq.experiments import sim_transfer as X
     from bipedq.errors import UserError
-    from bipedq.learners import common
+    from bipedq import envs
     from bipedq.robustness import best_constant
 
-    common.check_sim("sim3d")
+    envs.check_sim("sim3d")
     runs = Path(args.runs) if args.runs else Path("runs")      # the current folder's, as every default
     names = [n for n, _ in X.TABLES]
     if args.tables:
@@ -61,7 +61,7 @@ def run(args) -> int:
             raise UserError(f"--tables: unknown {', '.join(unknown)}: choose from {', '.join(names)}")
         names = [n for n in names if n in wanted]
     if args.count > 0:
-        common.load_robot_family(args.robots)       # a bad family file: say so before anything runs
+        envs.load_robot_family(args.robots)       # a bad family file: say so before anything runs
     # The checkout's docs/sim3d.md is updated only when named (--doc docs/sim3d.md); a document
     # not there yet is made of the generated part alone.
     doc = Path(args.doc) if args.doc else Path(DEFAULT_DOC)
@@ -83,7 +83,7 @@ def run(args) -> int:
 
     print("the 16 constant gaits on each simulator")
     consts = {(t, s): X.constants(t, s, progress=lambda xs, t=t, s=s: tqdm(xs, desc=f"{s} {t}", unit="action"))
-              for t in common.TERRAINS for s in X.SIMS}
+              for t in envs.TERRAINS for s in X.SIMS}
     best = {k: best_constant(v) for k, v in consts.items()}
     traces = {s: X.zmp_trace(s, best["flat", "sim2d"]) for s in X.SIMS}
     print("the sim2d tables on sim3d")
@@ -95,7 +95,7 @@ def run(args) -> int:
                            count=args.count, progress=lambda xs, label: tqdm(xs, desc=label, unit="robot"))
     scratch = X.train_on_sim3d(runs, args.train_episodes) if args.train_episodes > 0 else {}
 
-    from bipedq.report import transfer_doc
+    from bipedq.experiments.report import transfer_doc
     body = transfer_doc.render(consts, best, traces, rows, rob, scratch, runs, figures, doc.parent,
                                firmware, time.perf_counter() - t_start, args)
     transfer_doc.write_between(doc, BEGIN, END, body)

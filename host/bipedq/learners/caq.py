@@ -17,8 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bipedq.errors import UserError
-from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws,
-                                    Policy, checked_array, choose, q_update)
+from bipedq.learners.common import ACTIONS, ELEMENTS, PHASES, Decision, EpisodeDraws, Policy, checked_array, choose, q_update
 from bipedq.learners.daq import DAQConfig, PriorMargin, initial_q, prior_actions, with_prior_margin
 
 
@@ -33,7 +32,8 @@ class CAQConfig(DAQConfig):
     and only the second part follows dQ's sign; the first adds the sampled noise to Bm. A
     negative beta_n moves Bm away from a B that did worse: with beta_n = -beta_p, Eq. 6 becomes
     Bm += beta_p dQ (B - Bm), a step along the sampled gradient of Q (Gullapalli's SRV unit,
-    REINFORCE with Q as the baseline). docs/learning_on_robot.md measures both on the robot."""
+    REINFORCE with Q as the baseline). docs/experiments/signed-bias-rule-on-the-robot.md measures
+    both on the robot."""
     beta_v: float = 0.1
     """Rate of the variance update, Eq. 8 (no value in the paper). 0.1 averages |dQ| over the
     last ~10 visits of an action, so one surprising step does not reopen exploration."""
@@ -53,7 +53,7 @@ class CAQConfig(DAQConfig):
     prior_bias_cdeg: tuple[float, ...] | None = None
     """With prior_action: the bias mean Bm the prior action starts from in every phase (7
     values, cdeg, within +-bm_limit_cdeg), so the walk starts from that action plus this bias,
-    an open-loop gait between paradigm actions (bipedq.robustness.best_family_blend finds one
+    an open-loop gait between paradigm actions (bipedq.training.priors.best_family_blend finds one
     on a family's selection robots). None: Bm starts at 0, as in the paper."""
     max_mean_step: float = 1.0
     """Cap on |beta_m dQ| in Eq. 6. As printed, a fall (|dQ| ~ 10) times beta_p = 0.6 would move

@@ -12,8 +12,7 @@ import numpy as np
 
 from bipedq_core import task
 from bipedq.errors import UserError
-from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws,
-                                    Policy, checked_array, choose, q_update)
+from bipedq.learners.common import ACTIONS, ELEMENTS, PHASES, STATES, Decision, EpisodeDraws, Policy, checked_array, choose, q_update
 
 
 @dataclass
@@ -46,7 +45,7 @@ class DAQConfig:
     the prior's by more than this, while learning, in Eq. 5's bootstrap and in the exported
     table (with_prior_margin). Over a robot family one state is many robots, so Q carries their
     spread, and the argmax over 16 near-tied values picks the luckiest: the table drifts off
-    a gait that walks more robots (docs/learners.md, "Why the tables get worse"). Keeping a
+    a gait that walks more robots (docs/experiments/prior-margin.md). Keeping a
     baseline policy until the data say otherwise is safe policy improvement (Laroche et al.,
     "Safe Policy Improvement with Baseline Bootstrapping", ICML 2019). 0: the paper's argmax."""
 

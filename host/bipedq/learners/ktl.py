@@ -22,8 +22,7 @@ import numpy as np
 from bipedq.errors import UserError
 from bipedq_core import profile as P
 from bipedq_core import task
-from bipedq.learners.common import (ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision,
-                                    EpisodeDraws, Policy, checked_array, choose, q_update, row_max)
+from bipedq.learners.common import ACTIONS, ELEMENTS, PHASES, STAGES, STATES, Decision, EpisodeDraws, Policy, checked_array, choose, q_update, row_max
 
 
 @dataclass

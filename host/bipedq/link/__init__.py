@@ -1,3 +1,3 @@
-"""The host link, in layers that import one way (host/tests/test_link_imports.py): framing and
-pacing (pure), port (LinkPort: bytes), session (LinkSession: requests and replies), transfer
+"""The host link, in layers that import one way (host/tests/test_link_imports.py), over
+bipedq_core.framing (COBS frames, CRC): pacing (pure), port (LinkPort: bytes), channel (Channel: requests and replies), transfer
 (TableTransfer: the table upload and read), client (RobotLink: the robot's requests)."""

@@ -3,11 +3,11 @@ the host-driven walk, the table transfer) over any pyserial URL (/dev/ttyUSB0, s
 loop://).
 
 The layers under it, each built on the one below and none importing one above: port.py
-(LinkPort: open, write bytes, read bytes), session.py (LinkSession: one request, its reply,
+(LinkPort: open, write bytes, read bytes), channel.py (Channel: one request, its reply,
 retries with a timeout from the measured round trip, sequence numbers; TELEMETRY, PHASE_REPORT
 and unsolicited ERRORs set aside) and transfer.py (TableTransfer: the windowed table upload and
-read over the session's requests); as DynamixelSDK's PortHandler, PacketHandler and
-GroupSyncRead. `link.session` is the session, for a caller that needs its requests themselves.
+read over the channel's requests); as DynamixelSDK's PortHandler, PacketHandler and
+GroupSyncRead. `link.channel` is the channel, for a caller that needs its requests themselves.
 """
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ import secrets
 from typing import Callable, Iterator
 
 from bipedq_core import messages as M
-from bipedq.link.framing import Framer
+from bipedq_core.framing import Framer
 from bipedq.link.port import LinkError, LinkPort
-from bipedq.link.session import TELEMETRY_BACKLOG, LinkSession, RobotError, SchemaMismatch, err_name
+from bipedq.link.channel import TELEMETRY_BACKLOG, Channel, RobotError, SchemaMismatch, err_name
 from bipedq.link.transfer import BUSY_RETRY_S, POLICY_TABLE_ID, TableTransfer, TransferStats, table_generation
 
 # Re-exported: the names callers import from here.
@@ -30,43 +30,43 @@ class RobotLink:
     """One connection to the firmware. Use as a context manager, or call close()."""
 
     def __init__(self, url: str, baud: int = 57600, timeout_s: float = 1.0, retries: int = 5) -> None:
-        self.session = LinkSession(LinkPort(url, baud), timeout_s, retries)
-        self._tables = TableTransfer(self.session)
+        self.channel = Channel(LinkPort(url, baud), timeout_s, retries)
+        self._tables = TableTransfer(self.channel)
 
-    # ---- the session's state, under the names RobotLink always had ----
+    # ---- the channel's state, under the names RobotLink always had ----
 
     @property
     def url(self) -> str:
-        return self.session.url
+        return self.channel.url
 
     @property
     def timeout_s(self) -> float:
-        return self.session.timeout_s
+        return self.channel.timeout_s
 
     @timeout_s.setter
     def timeout_s(self, value: float) -> None:
-        self.session.timeout_s = value
+        self.channel.timeout_s = value
 
     @property
     def retries(self) -> int:
-        return self.session.retries
+        return self.channel.retries
 
     @retries.setter
     def retries(self, value: int) -> None:
-        self.session.retries = value
+        self.channel.retries = value
 
     @property
     def framer(self) -> Framer:
-        return self.session.framer
+        return self.channel.framer
 
     @property
     def info(self) -> M.Info | None:
-        return self.session.info
+        return self.channel.info
 
     @property
     def faults(self) -> collections.deque[M.Error]:
         """Unsolicited ERRORs (about_id 0), oldest first."""
-        return self.session.faults
+        return self.channel.faults
 
     @property
     def transfer_stats(self) -> dict[str, TransferStats]:
@@ -76,7 +76,7 @@ class RobotLink:
     # ---- lifetime ----
 
     def close(self) -> None:
-        self.session.close()
+        self.channel.close()
 
     def __enter__(self) -> RobotLink:
         return self
@@ -88,16 +88,16 @@ class RobotLink:
 
     def send(self, msg: M.Message) -> int:
         """Send one message; returns its seq."""
-        return self.session.send(msg)
+        return self.channel.send(msg)
 
     def request(self, msg: M.Message, expect: type | tuple[type, ...], timeout_s: float | None = None) -> M.Message:
         """Send msg and return the reply of type expect, retrying on timeouts; an ERROR about
         msg raises RobotError."""
-        return self.session.request(msg, expect, timeout_s)
+        return self.channel.request(msg, expect, timeout_s)
 
     def hello(self) -> M.Info:
         """Who the firmware is; SchemaMismatch when it speaks another schema."""
-        return self.session.hello()
+        return self.channel.hello()
 
     def ping(self, token: int | None = None) -> M.Pong:
         token = secrets.randbits(32) if token is None else token
@@ -124,7 +124,7 @@ class RobotLink:
         """TELEMETRY frames as they arrive (oldest first); the iterator ends when none arrived
         for timeout_s (default: the link's timeout)."""
         gap = self.timeout_s if timeout_s is None else timeout_s
-        while (t := self.session.take_telemetry(gap)) is not None:
+        while (t := self.channel.take_telemetry(gap)) is not None:
             yield t
 
     # ---- host-driven walk (docs/protocol.md "Host-driven walk") ----
@@ -137,7 +137,7 @@ class RobotLink:
         if not 0 <= wait_ms <= 255:
             raise LinkError(f"wait_ms {wait_ms} is outside 0..255")
         state = self.request(M.EpisodeStart(wait_ms=wait_ms, on_host_lost=int(on_host_lost)), M.ModeState)
-        self.session.clear_reports()
+        self.channel.clear_reports()
         return state
 
     def episode_stop(self) -> M.ModeState:
@@ -156,7 +156,7 @@ class RobotLink:
 
     def phase_report(self, timeout_s: float) -> M.PhaseReport | None:
         """The oldest PHASE_REPORT not yet taken, waiting up to timeout_s; None if none came."""
-        return self.session.take_report(timeout_s)
+        return self.channel.take_report(timeout_s)
 
     # ---- table transfer (transfer.TableTransfer) ----
 

@@ -1,5 +1,5 @@
 """The link's port: open a pyserial URL (/dev/ttyUSB0, socket://, loop://, cm530emu://), write
-bytes, read what arrives, close. No frames and no requests: those are session.py's (the split of
+bytes, read what arrives, close. No frames and no requests: those are channel.py's (the split of
 DynamixelSDK's PortHandler, under its PacketHandler).
 """
 from __future__ import annotations

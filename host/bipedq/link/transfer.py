@@ -7,7 +7,7 @@ asking again only for the lost ones (selective repeat). The chunk (and read) siz
 link (pacing.Pace: AIMD between MIN_CHUNK and MAX_CHUNK, a timeout from the measured round
 trip), so a noisy link gets the table through in small frames and a clean one keeps full ones.
 
-Both are built on a LinkSession's public requests (session.py), as DynamixelSDK's GroupSyncRead
+Both are built on a Channel's public requests (channel.py), as DynamixelSDK's GroupSyncRead
 is on its PacketHandler; RobotLink.upload_table and read_table (client.py) are the entry points
 callers use. upload() also takes `on_stage`, a test hook (see UPLOAD_STAGES) that lets a
 power-loss test cut the power at a named point of an upload.
@@ -22,9 +22,9 @@ from typing import Callable, Iterator
 
 from bipedq_core import messages as M
 from bipedq_core import table_layout as L
-from bipedq.link.framing import Received, encode_frame
+from bipedq_core.framing import Received, encode_frame
 from bipedq.link.pacing import Pace
-from bipedq.link.session import LinkError, LinkSession, RobotError, err_name
+from bipedq.link.channel import LinkError, Channel, RobotError, err_name
 
 POLICY_TABLE_ID = L.ID_POLICY
 BUSY_RETRY_S = 0.02  # the firmware answers BUSY until its control cycle switched tables
@@ -107,19 +107,19 @@ UPLOAD_STAGES = (
 
 
 class TableTransfer:
-    """The table transfers over one LinkSession (DynamixelSDK's GroupSyncRead: a multi-frame
+    """The table transfers over one Channel (DynamixelSDK's GroupSyncRead: a multi-frame
     operation built on the packet layer). `stats` holds the figures of the last upload() or
     read(), by phase ("upload", "read")."""
 
-    def __init__(self, session: LinkSession, table_id: int = POLICY_TABLE_ID) -> None:
-        self.session = session
+    def __init__(self, channel: Channel, table_id: int = POLICY_TABLE_ID) -> None:
+        self.channel = channel
         self.table_id = table_id
         self.stats: dict[str, TransferStats] = {}
 
     # ---- single requests ----
 
     def status(self) -> M.TableStatus:
-        return self.session.request(M.TableStatusRequest(), M.TableStatus)
+        return self.channel.request(M.TableStatusRequest(), M.TableStatus)
 
     def abort(self) -> M.TableAck:
         """Drop the open transfer; the table in force is untouched."""
@@ -127,8 +127,8 @@ class TableTransfer:
 
     def _ack(self, msg: M.Message) -> M.TableAck:
         """A table request whose TABLE_ACK must be ok; BUSY is waited out within the retries."""
-        for _ in range(self.session.retries + 1):
-            ack = self.session.request(msg, M.TableAck)
+        for _ in range(self.channel.retries + 1):
+            ack = self.channel.request(msg, M.TableAck)
             if ack.status != M.Err.BUSY:
                 break
             time.sleep(BUSY_RETRY_S)
@@ -146,13 +146,13 @@ class TableTransfer:
                on_stage: Callable[[str], None] | None = None) -> M.TableAck:
         """Upload, verify by read-back and commit a table file's bytes; returns the commit's ack
         (RobotLink.upload_table). window defaults to INFO's rx_window (a HELLO first, if the
-        session has none), time_limit_s to transfer_time_limit_s of the upload and its read-back.
+        channel has none), time_limit_s to transfer_time_limit_s of the upload and its read-back.
 
         on_stage(name), when given, is called in the uploading thread at each of UPLOAD_STAGES as
         it is reached; it may block, or raise to abandon the upload right there. It changes nothing
         else: the same frames go on the wire with or without it."""
         table = bytes(table)
-        info = self.session.info or self.session.hello()
+        info = self.channel.info or self.channel.hello()
         generation = table_generation(table) if generation is None else generation
         window = max(1, info.rx_window if window is None else window)
         limit_s = transfer_time_limit_s(2 * len(table)) if time_limit_s is None else time_limit_s
@@ -178,9 +178,9 @@ class TableTransfer:
                      progress: Callable[[int, int], None] | None, deadline: _Deadline) -> None:
         """Go-back-N over TABLE_CHUNKs: the firmware writes only at next_offset, and every chunk's
         ack says what to send next. `window` full chunks' worth of wire bytes stay in flight."""
-        session = self.session
+        channel = self.channel
         total = len(table)
-        pace = Pace(session.timeout_s, session.retries, window, CHUNK_OVERHEAD)
+        pace = Pace(channel.timeout_s, channel.retries, window, CHUNK_OVERHEAD)
         stats = self.stats.setdefault("upload", TransferStats("upload"))
         started = time.monotonic()
         in_flight: dict[int, _Sent] = {}  # seq -> what it carried
@@ -196,15 +196,15 @@ class TableTransfer:
                                        len(data), None, in_flight, stats)
                     send_at += len(data)
                     sent_max = max(sent_max, send_at)
-                reply = session.take_reply(
+                reply = channel.take_reply(
                     lambda r: r.seq in in_flight and isinstance(r.msg, (M.TableAck, M.Error)),
                     time.monotonic() + pace.rto_s)
                 if reply is None:  # the whole window (or its acks) lost: resend from what the robot last acked
                     stats.timeouts += 1
                     if pace.timed_out():
                         raise LinkError(f"table upload stalled at byte {acked} of {total}: no TABLE_ACK in "
-                                        f"{pace.stall_s:g} s ({session.retries + 1} tries of "
-                                        f"{session.timeout_s:g} s)")
+                                        f"{pace.stall_s:g} s ({channel.retries + 1} tries of "
+                                        f"{channel.timeout_s:g} s)")
                     in_flight.clear()
                     send_at = acked
                     continue
@@ -231,9 +231,9 @@ class TableTransfer:
                       in_flight: dict[int, _Sent], stats: TransferStats) -> None:
         """Send a chunk or read and note it in flight, with the wire bytes it occupies: its own
         frame's, or for a read its reply's (reply_wire)."""
-        seq = self.session.next_seq()
+        seq = self.channel.next_seq()
         frame = encode_frame(msg, seq)
-        self.session.write(frame)
+        self.channel.write(frame)
         in_flight[seq] = _Sent(offset, n, reply_wire or len(frame), time.monotonic(), stats.frames)
         stats.count_frame(n)
 
@@ -252,11 +252,11 @@ class TableTransfer:
     def _commit(self, crc: int, generation: int, on_stage: Callable[[str], None] | None = None) -> M.TableAck:
         """COMMIT; when its ack was lost and a retry finds no transfer open, the first one
         went through exactly when the committed generation is ours."""
-        session = self.session
+        channel = self.channel
         msg = M.TableCommit(table_id=self.table_id, crc32=crc)
         sent = (lambda: on_stage("commit_sent")) if on_stage else None
-        for attempt, try_s in session.tries(session.timeout_s):
-            ack = session.request_once(msg, M.TableAck, try_s, after_send=sent)
+        for attempt, try_s in channel.tries(channel.timeout_s):
+            ack = channel.request_once(msg, M.TableAck, try_s, after_send=sent)
             if ack is None:
                 continue
             if ack.status == M.Err.BUSY:
@@ -269,19 +269,19 @@ class TableTransfer:
                 raise RobotError(f"robot refused TABLE_COMMIT: {err_name(ack.status)} "
                                  f"(generation in force {ack.active_generation})", ack.status, ack.next_offset)
             return ack
-        raise LinkError(f"no answer to TABLE_COMMIT within {(session.retries + 1) * session.timeout_s:g} s")
+        raise LinkError(f"no answer to TABLE_COMMIT within {(channel.retries + 1) * channel.timeout_s:g} s")
 
     # ---- read ----
 
     def read(self, source: M.TableReadSource | int = M.TableReadSource.ACTIVE, length: int | None = None,
              window: int | None = None, time_limit_s: float | None = None) -> bytes:
         """Read a slot back with TABLE_READs (RobotLink.read_table); length defaults to the
-        slot's, window to INFO's rx_window if the session has one (else 1)."""
+        slot's, window to INFO's rx_window if the channel has one (else 1)."""
         if length is None:
             st = self.status()
             length = st.active_length if int(source) == M.TableReadSource.ACTIVE else st.pending_length
         if window is None:
-            window = max(1, self.session.info.rx_window if self.session.info else 1)
+            window = max(1, self.channel.info.rx_window if self.channel.info else 1)
         limit_s = transfer_time_limit_s(length) if time_limit_s is None else time_limit_s
         self.stats = {}
         return self._read_range(source, 0, length, window, _Deadline(time.monotonic() + limit_s, limit_s))
@@ -291,10 +291,10 @@ class TableTransfer:
         """Selective repeat over TABLE_READs of [start, stop): each read stands alone, so only
         the lost ones are asked again. The firmware answers in order, so a reply overtaking an
         older outstanding read means that read (or its reply) was lost."""
-        session = self.session
+        channel = self.channel
         total = stop - start
         out = bytearray(total)
-        pace = Pace(session.timeout_s, session.retries, window, CHUNK_OVERHEAD)
+        pace = Pace(channel.timeout_s, channel.retries, window, CHUNK_OVERHEAD)
         stats = self.stats.setdefault("read", TransferStats("read"))
         started = time.monotonic()
         todo: collections.deque[tuple[int, int]] = collections.deque()  # (offset, length) to ask again
@@ -311,15 +311,15 @@ class TableTransfer:
                         next_at += n
                     self._send_tracked(M.TableRead(source=int(source), offset=offset, length=n), offset, n,
                                        n + TABLE_DATA_OVERHEAD, in_flight, stats)
-                reply = session.take_reply(
+                reply = channel.take_reply(
                     lambda r: r.seq in in_flight and isinstance(r.msg, (M.TableData, M.Error)),
                     time.monotonic() + pace.rto_s)
                 if reply is None:
                     stats.timeouts += 1
                     if pace.timed_out():
                         raise LinkError(f"table read stalled at byte {min(s.offset for s in in_flight.values())} "
-                                        f"of {stop}: no TABLE_DATA in {pace.stall_s:g} s ({session.retries + 1} "
-                                        f"tries of {session.timeout_s:g} s)")
+                                        f"of {stop}: no TABLE_DATA in {pace.stall_s:g} s ({channel.retries + 1} "
+                                        f"tries of {channel.timeout_s:g} s)")
                     todo = collections.deque([*_split(in_flight.values(), pace.size), *todo])
                     in_flight.clear()
                     continue

@@ -48,6 +48,7 @@ RUN_RANGES = {
     "selection_robots": AT_LEAST_1, "finalists": AT_LEAST_1, "checkpoint_every": AT_LEAST_1,
     "seed": Range(0, why="numpy seeds are non-negative"), "episode_offset": Range(0),
     "reward_lambda": Range(0, 0.5, why="the paper's range for Eq. 9"),
+    "sim3d_share": Range(0, 1, why="the share of the episodes walked on sim3d"),
 }
 # The learners' fields (bipedq.learners.daq/caq/ktl: each config dataclass says what it means).
 HYPER_RANGES = {

@@ -3,13 +3,15 @@ episode), the configs/*.toml experiment files it is read from, and the learner i
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Callable
 
 from bipedq.errors import UserError
-from bipedq.learners import common
+from bipedq import envs
 from bipedq.learners.caq import CAQ, CAQConfig
 from bipedq.learners.daq import DAQ, DAQConfig
 from bipedq.learners.ktl import KTL, KTLConfig, load_experience
@@ -41,14 +43,24 @@ class RunConfig:
                                           # a new robot each episode; None: the nominal robot
     selection_robots: int = 50            # with robots: how many of the family's selection
                                           # robots each greedy evaluation walks: as many as
-                                          # the held-out judgement (docs/learners.md, "A prior
-                                          # margin"; 20 can all be walked by the prior itself)
+                                          # the held-out judgement (docs/experiments/prior-margin.md;
+                                          # 20 can all be walked by the prior itself)
     finalists: int = 5                    # with robots: the best greedy evaluations kept, the
                                           # untrained policy (the prior) among them, and walked
                                           # again on as many fresh confirmation robots at the
                                           # end; the best there becomes table.bin (finalists.csv)
     eval_every: int = 25                  # episodes between greedy evaluations (eval.csv)
-    sim: str = "sim2d"                    # the simulator trained on: sim2d or sim3d
+    sim: str = "sim2d"                    # the simulator trained on: sim2d or sim3d, or both,
+                                          # "sim2d,sim3d": one learner, each episode on one of
+                                          # them (episode_sim), each with a robot of the family;
+                                          # the greedy evaluations walk every robot on each
+                                          # (a config file may give ["sim2d", "sim3d"])
+    sim3d_share: float | None = None      # with sim = "sim2d,sim3d": the share of the episodes
+                                          # walked on sim3d, in [0, 1] (None: half)
+    disturbances: str | None = None       # a disturbance set (configs/disturbances/NAME.toml or
+                                          # a path): each training episode walks a draw of it,
+                                          # each greedy evaluation its selection stream
+                                          # (finalists: its confirmation stream)
     init: str | None = None               # a trained run (DIR: its checkpoint.npz, else its
                                           # table.bin) the learner starts from (fine-tuning)
     episode_offset: int = 0               # exploration (and the random streams) continue from
@@ -66,7 +78,7 @@ class RunConfig:
         if self.algo not in ALGO_TERRAINS:
             raise UserError(f"{where('algo')}: unknown algorithm {self.algo!r}: choose daq, caq or ktl")
         if self.terrain not in ALGO_TERRAINS[self.algo]:
-            common.check_terrain(self.terrain)
+            envs.check_terrain(self.terrain)
             other = "--algo ktl" if self.algo != "ktl" else "--algo caq or daq"
             raise UserError(f"{where('terrain')}: --algo {self.algo} trains on "
                             f"{' or '.join(ALGO_TERRAINS[self.algo])}, not {self.terrain!r} "
@@ -84,9 +96,40 @@ class RunConfig:
         checks.check_fields(self.hyper, HYPER_CLASSES[self.algo], checks.HYPER_RANGES, hyper_where)
         checks.check_q_bound(HYPER_CLASSES[self.algo](**self.hyper), hyper_where)
         if self.robots is not None:
-            common.load_robot_family(self.robots)
-        common.check_sim(self.sim)
+            envs.load_robot_family(self.robots)
+        try:
+            sims = envs.run_sims(self.sim)
+        except UserError as e:
+            raise UserError(f"{where('sim')}: {e}") from None
+        if self.sim3d_share is not None and len(sims) < 2:
+            raise UserError(f"{where('sim3d_share')}: sim3d_share = {self.sim3d_share!r}: the share of "
+                            f"sim3d's episodes is for a run over both simulators (sim = \"sim2d,sim3d\", "
+                            f"--sim sim2d,sim3d), not sim = {self.sim!r}")
+        if self.disturbances is not None:
+            try:
+                envs.load_disturbances(self.disturbances, self.terrain)
+            except UserError as e:
+                raise UserError(f"{where('disturbances')}: {e}") from None
         return self
+
+    @property
+    def sims(self) -> tuple[str, ...]:
+        """The simulators the run trains and judges on (sim2d first): one, or both."""
+        return tuple(s for s in envs.SIMS if s in [n.strip() for n in self.sim.split(",")])
+
+    def episode_sim(self, episode: int) -> str:
+        """The simulator training episode `episode` (0-based, the episode offset included: what
+        run_episode is given) walks: a function of the episode alone, so a resumed run walks
+        each episode where the uninterrupted one did. Over both simulators, episode k is sim3d's
+        when floor((k + 1) s) > floor(k s) for s = sim3d_share (as the nearest fraction of
+        denominator <= 10^6, so 1/3 is a third): of the first n episodes floor(n s) are sim3d's,
+        the share to within one episode from the start (s = 0.5 alternates sim2d, sim3d, ...),
+        not only on average as a random draw's would be."""
+        sims = self.sims
+        if len(sims) == 1:
+            return sims[0]
+        share = Fraction(0.5 if self.sim3d_share is None else float(self.sim3d_share)).limit_denominator(10 ** 6)
+        return "sim3d" if math.floor((episode + 1) * share) > math.floor(episode * share) else "sim2d"
 
     @property
     def steps_per_episode(self) -> int:
@@ -117,6 +160,9 @@ def load_config_file(path: str | Path) -> dict:
     if unknown:
         raise UserError(f"config {path}: unknown key(s) {', '.join(unknown)}")
     data.pop("description", None)
+    sim = data.get("sim")
+    if isinstance(sim, list) and sim and all(isinstance(s, str) for s in sim):
+        data["sim"] = ",".join(sim)      # sim = ["sim2d", "sim3d"]: the run's "sim2d,sim3d"
     here = lambda name: f"config {path}"   # noqa: E731
     checks.check_fields(data, RunConfig, checks.RUN_RANGES, here)
     algo = data.get("algo")

@@ -16,11 +16,13 @@ import numpy as np
 from bipedq import runlock
 from bipedq.errors import UserError
 from bipedq.learners import common
+from bipedq import envs
+from bipedq.training import episode_loop
 from bipedq.training.checkpoint import init_learner, read_checkpoint, save_checkpoint
 from bipedq.training.config import RunConfig, make_learner
 from bipedq.training.export import export_table
-from bipedq.training.logs import EVAL_FIELDS, LOG_FIELDS, log_rows, rewrite_log
-from bipedq.training.selection import Finalists, SelectionJudge, confirm_finalists, judge_greedy
+from bipedq.training.logs import eval_fields, log_fields, log_rows, rewrite_log
+from bipedq.training.selection import Finalists, SelectionJudge, Walk, confirm_finalists, judge_greedy
 
 LINE_WINDOW = 5    # the episodes a plain progress line sums up (as the summary's "last 5")
 
@@ -47,19 +49,22 @@ def _settings_diff(saved: RunConfig, cfg: RunConfig) -> str:
     return "different " + ", ".join(diffs)
 
 
-def check_log_matches(log_path: Path, episodes_done: int) -> None:
+def check_log_matches(log_path: Path, episodes_done: int, sims: tuple[str, ...] = ("sim2d",)) -> None:
     """A resume continues log.csv from the checkpoint's episode: refuse (UserError) a log that
     is missing, is not a log of ours, or holds fewer rows than the checkpoint's episodes (rows
-    past it are the episodes after the checkpoint, which the resume runs again)."""
+    past it are the episodes after the checkpoint, which the resume runs again). Its header
+    must be the run's (logs.log_fields(sims)): on one simulator without the sim column, as
+    every log written before runs over both (so such a log resumes), over both with it."""
     hint = "restore it, or start a new run with a new --out"
     if not log_path.exists():
         raise UserError(f"--resume: {log_path} is missing while the checkpoint is at episode "
                         f"{episodes_done}; {hint}")
     with open(log_path, newline="") as f:
         header = next(csv.reader(f), [])
-    if header != LOG_FIELDS:
-        raise UserError(f"--resume: {log_path} is not a training log (its header is not "
-                        f"{','.join(LOG_FIELDS)}); {hint}")
+    fields = log_fields(sims)
+    if header != fields:
+        raise UserError(f"--resume: {log_path} is not a training log of this run (its header is not "
+                        f"{','.join(fields)}); {hint}")
     rows = log_rows(log_path)
     try:
         episodes = [int(r["episode"]) for r in rows[:episodes_done]]
@@ -94,6 +99,19 @@ class _StopRequest:
             signal.signal(signal.SIGINT, self._old)
 
 
+def _walks(cfg: RunConfig, family, dset, stream: str) -> list[Walk]:
+    """The walks a greedy evaluation is judged on (stream "selection") or a finalist confirmed
+    on ("confirmation"): the family's robots of that stream (without a family, the env's own
+    robot), on each of the run's simulators, each under the disturbance set's draw of the same
+    stream for that simulator (robot k with episode k: the same test for every policy judged)."""
+    robots = getattr(family, stream)(cfg.selection_robots, cfg.seed) if family is not None else [None]
+    walks = []
+    for sim in cfg.sims:
+        draws = getattr(dset, stream)(len(robots), cfg.seed, sim) if dset is not None else [None] * len(robots)
+        walks += [Walk(robot, sim, d) for robot, d in zip(robots, draws)]
+    return walks
+
+
 @dataclass
 class TrainSummary:
     out: Path
@@ -113,6 +131,8 @@ def train(cfg: RunConfig, out: str | Path, resume: bool = False, progress: bool 
     run either way. greedy_evals=False (training on a robot, where each evaluation would be an
     episode on it), and for a learner whose greedy policy is fixed (KTL over one experience:
     every evaluation the same policy): no eval.csv rows, and table.bin holds the last policy.
+    env_factory: (terrain, reward_lambda) -> env instead of envs.make_env (over both simulators
+    called once for each, with sim= too).
     learner_factory: RunConfig -> learner, for a variant of a learner (scripts/caq_variants.py);
     default make_learner. log_every: without a progress bar (no terminal), a plain line on
     stderr every this many episodes. `out` is locked for the run (bipedq.runlock): a second
@@ -127,6 +147,7 @@ def _train_locked(cfg, out: Path, resume, progress, env_factory, generation, gre
                   learner_factory, log_every) -> TrainSummary:
     ckpt, log_path, table_path = out / "checkpoint.npz", out / "log.csv", out / "table.bin"
     eval_path = out / "eval.csv"
+    sims, eval_cols, log_cols = cfg.sims, eval_fields(cfg.sims), log_fields(cfg.sims)
     learner = (learner_factory or make_learner)(cfg)
     # a policy that cannot change (KTL over one experience) is the same at every evaluation
     greedy_evals = greedy_evals and not getattr(learner, "greedy_is_fixed", False)
@@ -143,27 +164,35 @@ def _train_locked(cfg, out: Path, resume, progress, env_factory, generation, gre
                             "resume with the same settings or use a new --out")
         learner.load_arrays(arrays)
         done = int(meta["episodes_done"])
-        check_log_matches(log_path, done)
+        check_log_matches(log_path, done, sims)
         spent_before = float(meta.get("train_s", 0.0))
         finalists = Finalists.from_checkpoint(finalists.size, meta)
         selection_falls = meta.get("selection_falls")
-        rewrite_log(log_path, log_rows(log_path)[:done])   # rows past the checkpoint re-run
+        rewrite_log(log_path, log_rows(log_path)[:done], log_cols)   # rows past the checkpoint re-run
         rewrite_log(eval_path, [r for r in log_rows(eval_path) if int(r["episode"]) <= done],
-                     EVAL_FIELDS)
+                     eval_cols)
     else:
         if ckpt.exists() or table_path.exists():
             raise UserError(f"{out} already holds a run: pass --resume, or choose a new --out")
-        rewrite_log(log_path, [])
-        rewrite_log(eval_path, [], EVAL_FIELDS)
+        rewrite_log(log_path, [], log_cols)
+        rewrite_log(eval_path, [], eval_cols)
         if cfg.init is not None:
             init_learner(learner, cfg.init)
 
+    # one env per simulator (env_factory: (terrain, lambda), and sim= over both), each drawing
+    # its episode's robot of the family and its disturbances at reset
+    dset = envs.load_disturbances(cfg.disturbances, cfg.terrain) if cfg.disturbances else None
     if env_factory is not None:
-        env = env_factory(cfg.terrain, cfg.reward_lambda)
+        by_sim = {s: env_factory(cfg.terrain, cfg.reward_lambda, **({"sim": s} if len(sims) > 1 else {}))
+                  for s in sims}
     else:
-        env = common.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots, sim=cfg.sim)
-    family = common.load_robot_family(cfg.robots) if cfg.robots else None
-    judges = SelectionJudge(family.selection(cfg.selection_robots, cfg.seed), selection_falls) if family else None
+        by_sim = {s: envs.make_env(cfg.terrain, cfg.reward_lambda, robots=cfg.robots, sim=s, disturbances=dset)
+                  for s in sims}
+    env = by_sim[sims[0]]
+    family = envs.load_robot_family(cfg.robots) if cfg.robots else None
+    judges = None
+    if family is not None or len(sims) > 1 or dset is not None:
+        judges = SelectionJudge(_walks(cfg, family, dset, "selection"), selection_falls)
     T = learner.config.decay_T
     t0, start = time.perf_counter(), done
     interrupted = False
@@ -174,17 +203,20 @@ def _train_locked(cfg, out: Path, resume, progress, env_factory, generation, gre
     falls, recent = 0, []
     with _StopRequest() as stop, open(log_path, "a", newline="") as log_file, \
             open(eval_path, "a", newline="") as eval_file, bar:
-        log = csv.DictWriter(log_file, LOG_FIELDS, lineterminator="\n")
-        evals = csv.DictWriter(eval_file, EVAL_FIELDS, lineterminator="\n")
+        log = csv.DictWriter(log_file, log_cols, lineterminator="\n")
+        evals = csv.DictWriter(eval_file, eval_cols, lineterminator="\n")
 
         def evaluate(episode: int) -> None:
             if judges is None:
                 r = judge_greedy(env, learner, episode, cfg, [])
             else:
-                r = judges.judge(env, learner, episode, cfg, finalists.entry_key())
+                r = judges.judge(by_sim, learner, episode, cfg, finalists.entry_key())
             robots = r.robots if judges is not None else 1
-            evals.writerow({"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
-                            "fallen": int(r.fallen), "crossed": int(r.crossed), "robots": robots})
+            row = {"episode": episode, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
+                   "fallen": int(r.fallen), "crossed": int(r.crossed), "robots": robots}
+            for s, (walked, fell) in (getattr(r, "by_sim", None) or {}).items():
+                row[f"{s}_robots"], row[f"{s}_fallen"] = walked, fell
+            evals.writerow(row)
             eval_file.flush()
             # The untrained policy is the curves' baseline only, on the nominal robot; over a
             # family it is the gait prior, which a table must beat on fresh robots to replace.
@@ -202,12 +234,17 @@ def _train_locked(cfg, out: Path, resume, progress, env_factory, generation, gre
             if stop.requested:
                 interrupted = True
                 break
-            r = common.run_episode(env, learner, done + cfg.episode_offset, cfg.seed, cfg.steps_per_episode)
-            log.writerow({"episode": done + 1, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
-                          "fallen": int(r.fallen), "return": f"{r.return_:.4f}",
-                          "random_steps": r.random_steps,
-                          "epsilon": f"{common.greedy_probability(done + cfg.episode_offset, T):.6f}",
-                          "crossed": int(r.crossed), "robot": r.robot_id, "fallback_steps": r.fallback_steps})
+            sim = cfg.episode_sim(done + cfg.episode_offset)
+            r = episode_loop.run_episode(by_sim[sim], learner, done + cfg.episode_offset, cfg.seed,
+                                         cfg.steps_per_episode)
+            row = {"episode": done + 1, "steps": r.steps, "distance_m": f"{r.distance_m:.4f}",
+                   "fallen": int(r.fallen), "return": f"{r.return_:.4f}",
+                   "random_steps": r.random_steps,
+                   "epsilon": f"{common.greedy_probability(done + cfg.episode_offset, T):.6f}",
+                   "crossed": int(r.crossed), "robot": r.robot_id, "fallback_steps": r.fallback_steps}
+            if len(sims) > 1:
+                row["sim"] = sim
+            log.writerow(row)
             log_file.flush()
             done += 1
             falls += r.fallen
@@ -224,7 +261,7 @@ def _train_locked(cfg, out: Path, resume, progress, env_factory, generation, gre
                 checkpoint()
         if not interrupted and family is not None and finalists.kept:
             last = {k: np.array(v, copy=True) for k, v in learner.arrays().items()}
-            confirm_finalists(env, learner, cfg, family.confirmation(cfg.selection_robots, cfg.seed),
+            confirm_finalists(by_sim, learner, cfg, _walks(cfg, family, dset, "confirmation"),
                               finalists, out / "finalists.csv")
             learner.load_arrays(last)
         checkpoint()

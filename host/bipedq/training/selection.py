@@ -1,5 +1,7 @@
 """Which greedy policy table.bin holds: the finalists (the best greedy evaluations), judged on a
-family's selection robots (SelectionJudge) and confirmed on fresh ones (finalists.csv)."""
+family's selection robots (SelectionJudge) and confirmed on fresh ones (finalists.csv); over
+both simulators each robot is walked on each, under a disturbance set each walk under its
+stream's draw (Walk)."""
 from __future__ import annotations
 
 import csv
@@ -8,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bipedq.learners import common
+from bipedq.training import episode_loop
 from bipedq.training.config import RunConfig
 from bipedq_core import task
 
@@ -16,6 +18,22 @@ from bipedq_core import task
 # confirmation robots, and which one table.bin holds.
 FINALIST_FIELDS = ["episode", "selection_steps", "selection_distance_m", "selection_crossed",
                    "confirm_steps", "confirm_distance_m", "confirm_fallen", "confirm_crossed", "chosen"]
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One walk of a judgement: `robot` (a sim2d.RobotParams; None: the env's own) on simulator
+    `sim` (the judge's envs[sim]; None: the one env it is given), under `disturbances` (a
+    sim2d.disturbances.EpisodeDisturbances of the set's selection or confirmation stream; None:
+    none, as without a set)."""
+    robot: object = None
+    sim: str | None = None
+    disturbances: object = None
+
+
+def _env_of(env, walk: Walk):
+    """The env a walk walks on: env itself, or env[walk.sim] for a dict of envs by simulator."""
+    return env[walk.sim] if isinstance(env, dict) else env
 
 
 @dataclass
@@ -73,7 +91,7 @@ class Finalists:
         """The key an evaluation must exceed to become a finalist; None while there is room."""
         return self.kept[-1].key() if len(self.kept) == self.size else None
 
-    def offer(self, episode: int, r: "common.EpisodeResult | Judgement", learner) -> None:
+    def offer(self, episode: int, r: "episode_loop.EpisodeResult | Judgement", learner) -> None:
         c = Candidate(episode, r.steps, r.distance_m, int(r.crossed), {})
         if len(self.kept) == self.size and c.key() <= self.kept[-1].key():
             return
@@ -96,12 +114,15 @@ def confirm_finalists(env, learner, cfg: "RunConfig", robots: list, finalists: F
         r = judge_greedy(env, learner, c.episode, cfg, robots)
         judged.append((c, r))
     chosen = max(judged, key=lambda cr: (cr[1].crossed, cr[1].steps, cr[1].distance_m))[0]
+    sims = list(judged[0][1].by_sim) if judged and judged[0][1].by_sim else []
     with open(path, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(FINALIST_FIELDS)
+        # over both simulators, each one's falls on the confirmation robots after the rest
+        w.writerow(FINALIST_FIELDS + [f"confirm_{s}_fallen" for s in sims])
         for c, r in judged:
             w.writerow([c.episode, f"{c.steps:.2f}", f"{c.distance_m:.4f}", int(c.crossed),
-                        f"{r.steps:.2f}", f"{r.distance_m:.4f}", int(r.fallen), int(r.crossed), int(c is chosen)])
+                        f"{r.steps:.2f}", f"{r.distance_m:.4f}", int(r.fallen), int(r.crossed), int(c is chosen)]
+                       + [r.by_sim[s][1] for s in sims])
     finalists.chosen = chosen
     return chosen
 
@@ -110,19 +131,22 @@ def confirm_finalists(env, learner, cfg: "RunConfig", robots: list, finalists: F
 class Judgement:
     """A greedy policy judged on several robots: crossed and fallen are counts, steps and
     distance_m means (Finalists compares crossings, then steps, then distance), over the
-    `robots` it walked (all of them unless it stopped early)."""
+    `robots` it walked (all of them unless it stopped early): walks, over both simulators
+    (each robot once on each), and then by_sim holds each simulator's (walks, falls)."""
     steps: float
     distance_m: float
     fallen: int
     crossed: int
     robots: int = 1
+    by_sim: dict | None = None
 
 
-def judge_greedy(env, learner, episode: int, cfg: RunConfig, robots: list) -> "common.EpisodeResult | Judgement":
+def judge_greedy(env, learner, episode: int, cfg: RunConfig, robots: list) -> "episode_loop.EpisodeResult | Judgement":
     """The greedy policy as the firmware would run it: on the env's robot, or averaged over
-    `robots` (every one walked)."""
+    `robots` (every one walked: sim2d.RobotParams on `env`, or Walks on env, or on env[sim] for
+    a dict of envs by simulator)."""
     if not robots:
-        return common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
+        return episode_loop.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode)
     return SelectionJudge(robots).judge(env, learner, episode, cfg)
 
 
@@ -141,11 +165,23 @@ class SelectionJudge:
     is below the last finalist's, the evaluation stops: the finalists, and so table.bin, are
     exactly those of judging every robot. The robots that made earlier policies fall are walked first,
     where a policy that will not make it shows so soonest. Each robot's episode depends only
-    on the robot and the episode (common.evaluate_greedy), and the means are taken in the
-    robots' own order, so the order changes no figure of a full judgement."""
+    on the robot and the episode (episode_loop.evaluate_greedy), and the means are taken in the
+    robots' own order, so the order changes no figure of a full judgement.
+
+    `robots` are sim2d.RobotParams, or Walks: over both simulators, each selection robot once
+    on each (under a disturbance set, each with its draw of the set's stream). The key is then
+    the mean over all the walks, both simulators' together (every walk counting alike, as a sum
+    over the simulators would), not the lesser simulator's figures: a sim2d gait prior walks
+    most robots there and few on sim3d (flat_caq_family_phases.toml's, 20 and 5 of 20 selection
+    robots), so a key of the lesser share would be sim3d's alone, blind to anything a policy
+    lost on sim2d until sim2d fell to sim3d's level, and under pushes the lesser share flips
+    between the simulators from one evaluation to the next; the sum counts every robot walked
+    on either, as the held-out judgement does per simulator. It keeps the early stop exact (the
+    ceiling of a mean), and the untrained prior is judged as every later policy is, so it
+    competes among the finalists as on one simulator."""
 
     def __init__(self, robots: list, falls: list[int] | None = None):
-        self.robots = list(robots)
+        self.robots = [r if isinstance(r, Walk) else Walk(r) for r in robots]
         self.falls = list(falls) if falls is not None else [0] * len(self.robots)  # per robot, so far
 
     def walking_order(self) -> list[int]:
@@ -158,7 +194,9 @@ class SelectionJudge:
         crossed = steps_sum = 0
         crossings_left = task.crossing_task(cfg.terrain)      # only the seesaw has an end to cross to
         for i in self.walking_order():
-            r = common.evaluate_greedy(env, learner, episode, cfg.seed, cfg.steps_per_episode, robot=self.robots[i])
+            w = self.robots[i]
+            r = episode_loop.evaluate_greedy(_env_of(env, w), learner, episode, cfg.seed, cfg.steps_per_episode,
+                                             robot=w.robot, disturbances=w.disturbances)
             results[i] = r
             self.falls[i] += int(r.fallen)
             crossed, steps_sum = crossed + int(r.crossed), steps_sum + r.steps
@@ -168,5 +206,10 @@ class SelectionJudge:
             if left and to_beat is not None and ceiling < tuple(to_beat[:2]):
                 break
         rs = [results[i] for i in sorted(results)]
+        sims = list(dict.fromkeys(w.sim for w in self.robots))
+        by_sim = None
+        if len(sims) > 1:
+            by_sim = {s: (sum(1 for i in results if self.robots[i].sim == s),
+                          sum(int(results[i].fallen) for i in results if self.robots[i].sim == s)) for s in sims}
         return Judgement(float(np.mean([r.steps for r in rs])), float(np.mean([r.distance_m for r in rs])),
-                         sum(r.fallen for r in rs), sum(r.crossed for r in rs), len(rs))
+                         sum(r.fallen for r in rs), sum(r.crossed for r in rs), len(rs), by_sim)
