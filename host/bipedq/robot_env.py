@@ -27,7 +27,7 @@ from bipedq_core.task import (BIAS_LIMIT_CDEG, SEESAW_FINISH_M, bioloid_spaces, 
 
 _HALF_W, _HALF_L = P.FOOT_WIDTH_DMM // 2, P.FOOT_LENGTH_DMM // 2
 FIRST_REPORT_TIMEOUT_S = 5.0      # EPISODE_START -> the report of phase 1 (settling: 0.3 s of gait)
-START_ATTEMPTS = 3                # a first report lost on the link costs a restart, not the session
+START_ATTEMPTS = 3                # a first report lost on the link costs a restart, not the whole run
 REPORT_TIMEOUT_S = 2.0            # an answer -> the next report (a phase: 0.1-0.2 s of gait)
 SHORTEST_PHASE_CYCLES = min(P.GAIT_PHASE_CYCLES)
 # While a report is overdue, HOST_ALIVE every this fraction of the shortest phase: the report
