@@ -31,13 +31,14 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-DISTURBANCE_DIR = Path(__file__).resolve().parent.parent / "configs" / "disturbances"
+from .datafile import CONFIGS, data_path, read_toml
+
+DISTURBANCE_DIR = CONFIGS / "disturbances"
 SIMULATORS = ("sim2d", "sim3d")
 # Seed-sequence tags of the judged (held_out), choosing (selection, confirmation) streams: none is
 # a training draw, and none is a robot family's tag (sim2d.family), so the k-th held-out episode's
@@ -299,11 +300,8 @@ class DisturbanceSet:
 # ---- files ----
 def disturbance_path(name_or_path: str | Path) -> Path:
     """A name in configs/disturbances/ ('pushes' -> configs/disturbances/pushes.toml), or the path
-    of a file of one's own (it has a '/' or ends in .toml), as robot families are named."""
-    s = os.fspath(name_or_path)
-    if "/" in s or os.sep in s or s.endswith(".toml"):
-        return Path(name_or_path)
-    return DISTURBANCE_DIR / f"{s}.toml"
+    of a file of one's own (sim2d.datafile's rule, as robot families are named)."""
+    return data_path(name_or_path, DISTURBANCE_DIR)
 
 
 def load_disturbances(disturbances) -> DisturbanceSet:
@@ -314,16 +312,7 @@ def load_disturbances(disturbances) -> DisturbanceSet:
     if not isinstance(disturbances, (str, os.PathLike)):
         raise DisturbanceError(f"disturbances must be a set's name, a path or a DisturbanceSet, "
                                f"got {type(disturbances).__name__}")
-    path = disturbance_path(disturbances)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        known = ", ".join(sorted(p.stem for p in DISTURBANCE_DIR.glob("*.toml"))) or "none"
-        raise DisturbanceError(f"disturbance set {disturbances!s}: no such file {path} (the sets by "
-                               f"name: {known}; a path is read from the current folder)") from None
-    except tomllib.TOMLDecodeError as e:
-        raise DisturbanceError(f"{path}: not valid TOML ({e})") from None
+    path, data = read_toml(disturbances, DISTURBANCE_DIR, "disturbance set", "sets", DisturbanceError)
     return parse_disturbances(data, str(path))
 
 

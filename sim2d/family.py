@@ -18,16 +18,16 @@ same rng state always draws the same robot, so a seed names a set of robots. Hel
 from __future__ import annotations
 
 import math
-import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .datafile import CONFIGS, data_path, read_toml
+
 from .robot import NOMINAL, RobotParams
 
-FAMILY_DIR = Path(__file__).resolve().parent.parent / "configs" / "robots"
+FAMILY_DIR = CONFIGS / "robots"
 KINDS = ("scale", "add", "value")
 SPEC_KEYS = set(KINDS) | {"why", "integer", "same"}
 # Seed-sequence tags: the robots that judge a table (held_out) and the ones that choose which
@@ -109,13 +109,8 @@ class RobotFamily:
 
 def family_path(name_or_path: str | Path) -> Path:
     """A name in configs/robots/ ('bioloid' -> configs/robots/bioloid.toml), or a path to a file
-    of one's own, relative to the current folder. A bare name (no '/', no .toml) is always the
-    package's family, even if a file of that name is in the current folder (bipedq.datafiles:
-    the same rule for configs and sweep files)."""
-    s = os.fspath(name_or_path)
-    if "/" in s or os.sep in s or s.endswith(".toml"):
-        return Path(name_or_path)
-    return FAMILY_DIR / f"{s}.toml"
+    of one's own, relative to the current folder (sim2d.datafile's rule)."""
+    return data_path(name_or_path, FAMILY_DIR)
 
 
 def load_family(family) -> RobotFamily:
@@ -123,19 +118,7 @@ def load_family(family) -> RobotFamily:
     the file and the field for anything wrong in it."""
     if isinstance(family, RobotFamily):
         return family
-    path = family_path(family)
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        known = ", ".join(sorted(p.stem for p in FAMILY_DIR.glob("*.toml"))) or "none"
-        if path.parent == FAMILY_DIR:
-            raise FamilyError(f"robot family {family!s}: no such file {path}: the families by "
-                              f"name are {known} (or give the path of a family file)") from None
-        raise FamilyError(f"robot family {family!s}: no such file {path} (a path is read from "
-                          f"the current folder; the families by name: {known})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise FamilyError(f"{path}: not valid TOML ({e})") from None
+    path, data = read_toml(family, FAMILY_DIR, "robot family", "families", FamilyError)
     return parse_family(data, str(path))
 
 

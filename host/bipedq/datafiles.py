@@ -24,17 +24,11 @@ from pathlib import Path
 
 from bipedq import paths
 from bipedq.errors import UserError
+from sim2d.datafile import CONFIGS, data_path   # the rule, one place for sim2d's files and ours
 
-CONFIGS = paths.ROOT / "configs"
 ROBOTS = CONFIGS / "robots"
 SWEEPS = CONFIGS / "sweeps"
 DISTURBANCES = CONFIGS / "disturbances"
-
-
-def is_name(name_or_path: str | os.PathLike) -> bool:
-    """A bare name (no folder separator, no .toml): the package's own data, not a path."""
-    s = os.fspath(name_or_path)
-    return bool(s) and "/" not in s and os.sep not in s and not s.endswith(".toml")
 
 
 def names(folder: Path) -> list[str]:
@@ -44,15 +38,14 @@ def names(folder: Path) -> list[str]:
 
 def _resolve(name_or_path, folder: Path, what: str, example: str) -> Path:
     known = ", ".join(names(folder)) or "none"
-    if is_name(name_or_path):
+    path = data_path(name_or_path, folder)
+    if path != Path(name_or_path):          # a bare name: the package's own file
         name = os.fspath(name_or_path)
-        path = folder / f"{name}.toml"
         if not path.is_file():
             raise UserError(f"no {what} named {name!r}: the package's are {known} "
                             f"({_shown(folder)}/NAME.toml); a file of your own is given by its "
                             f"path, e.g. ./{name}.toml")
         return path
-    path = Path(name_or_path)
     if not path.exists():
         raise UserError(f"{what} {os.fspath(path)}: no such file (a path is read from the current "
                         f"folder, {Path.cwd()}; the package's own are given by name alone, e.g. "

@@ -113,18 +113,35 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
     """One episode of `policy` (obs -> (experience, env action)) until a fall, the seesaw
     crossed or max_steps phases; disturbances: a sim2d.disturbances.EpisodeDisturbances to walk
     (reset's options["disturbances"]: a held-out draw), else the env's own (none by default)."""
+    obs, info, result, max_steps = _start(env, terrain, seed, max_steps, robot, disturbances)
+    if isinstance(policy, FixedPolicy) and hasattr(env, "walk_fixed") and not result.fallen:
+        return _walk_fixed(policy, env, max_steps, result)
+    _step_walk(policy, env, obs, max_steps, result)
+    return result
+
+
+def _start(env, terrain: str, seed: int, max_steps: int | None, robot, disturbances):
+    """(obs, info, result, max_steps) of a walk from reset: the result knows whether the robot
+    fell while settling (it walks nothing then) and the pushes drawn for the episode."""
     envs.check_terrain(terrain)
     max_steps = max_steps or task.EPISODE_STEPS[terrain]
     obs, info = envs.reset(env, seed, robot, disturbances)
-    result = EvalResult(fallen=bool(info.get("fallen", False)))  # fell while settling: walks nothing
+    result = EvalResult(fallen=bool(info.get("fallen", False)))
     drawn = getattr(env, "episode_disturbances", None)
     result.pushes = tuple(drawn.pushes) if drawn is not None else ()
-    if isinstance(policy, FixedPolicy) and hasattr(env, "walk_fixed") and not result.fallen:
-        return _walk_fixed(policy, env, max_steps, result)
+    return obs, info, result, max_steps
+
+
+def _step_walk(policy, env, obs: dict, max_steps: int, result: EvalResult, after_phase=None) -> dict:
+    """walk()'s loop through env.step, filling `result`; after_phase(obs, action, info) is told
+    each phase walked (the observation it was chosen on). Returns the last observation."""
     while result.steps < max_steps and not result.fallen:
         e, action = policy(obs)
         result.keys.append((int(obs["phase"]), int(obs["state"]), int(obs["stage"])))
+        chosen_on = obs
         obs, reward, terminated, truncated, info = env.step(action)
+        if after_phase is not None:
+            after_phase(chosen_on, action, info)
         result.actions.append(action["action"])
         result.experiences.append(e)
         result.steps += 1
@@ -133,7 +150,7 @@ def walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None = None,
         result.crossed = bool(info.get("crossed", False))
         if terminated or truncated:
             break
-    return result
+    return obs
 
 
 def _walk_fixed(policy: FixedPolicy, env, max_steps: int, result: EvalResult) -> EvalResult:
@@ -213,37 +230,24 @@ def trace_walk(policy, env, terrain: str, seed: int = 0, max_steps: int | None =
                disturbances=None, name: str = "") -> Trace:
     """walk() phase by phase through env.step, recording each phase's ZMP, state and action and
     the push applied at its start (the same walk as walk()'s: env.step and walk_fixed walk alike)."""
-    envs.check_terrain(terrain)
-    max_steps = max_steps or task.EPISODE_STEPS[terrain]
-    obs, info = envs.reset(env, seed, robot, disturbances)
-    result = EvalResult(fallen=bool(info.get("fallen", False)))
-    drawn = getattr(env, "episode_disturbances", None)
-    result.pushes = tuple(drawn.pushes) if drawn is not None else ()
+    obs, info, result, max_steps = _start(env, terrain, seed, max_steps, robot, disturbances)
     records = []
     applied = len(info.get("disturbances", ()))
 
     def record(obs, action: int) -> PhaseRecord:
         zmp = np.asarray(obs["zmp_dmm"], dtype=float) / 10.0
-        return PhaseRecord(result.steps, int(obs["phase"]), int(obs["state"]), int(obs["stage"]),
+        return PhaseRecord(len(records), int(obs["phase"]), int(obs["state"]), int(obs["stage"]),
                            int(obs["support_foot"]), float(zmp[0]), float(zmp[1]), action)
-    while result.steps < max_steps and not result.fallen:
-        e, action = policy(obs)
-        rec = record(obs, int(action["action"]))
-        result.keys.append((rec.phase, rec.state, rec.stage))
-        obs, reward, terminated, truncated, info = env.step(action)
+
+    def after_phase(chosen_on: dict, action: dict, info: dict) -> None:
+        nonlocal applied
+        rec = record(chosen_on, int(action["action"]))
         log = info.get("disturbances", ())
         pushes = [d for d in log[applied:] if d.get("kind") == "push"]
         applied = len(log)
         rec.push = pushes[0] if pushes else None
         records.append(rec)
-        result.actions.append(rec.action)
-        result.experiences.append(e)
-        result.steps += 1
-        result.distance_m = float(info.get("distance_m", 0.0))
-        result.fallen = bool(info.get("fallen", terminated))
-        result.crossed = bool(info.get("crossed", False))
-        if terminated or truncated:
-            break
+    obs = _step_walk(policy, env, obs, max_steps, result, after_phase)
     return Trace(name, records, result, record(obs, -1) if records else None)
 
 

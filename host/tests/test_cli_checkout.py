@@ -5,13 +5,13 @@ never into the checkout's docs/, and a data file is found by one rule everywhere
 configs/sweeps/NAME.toml), anything else a path from the current folder (bipedq.datafiles)."""
 from __future__ import annotations
 
-import hashlib
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from folder_digest import tree_digest
 
 from bipedq import datafiles, runlock
 from bipedq.cli import build_parser, main
@@ -31,21 +31,15 @@ def bipedq(*argv, cwd: Path, timeout: float = 600) -> subprocess.CompletedProces
                           timeout=timeout)
 
 
-def docs_digest() -> dict[str, str]:
-    """sha256 of every file under the checkout's docs/."""
-    return {p.relative_to(DOCS).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(DOCS.rglob("*")) if p.is_file()}
-
-
 class Checkout:
     """The checkout's docs/ and root before a command, to compare after it."""
 
     def __init__(self):
-        self.docs = docs_digest()
+        self.docs = tree_digest(DOCS)
         self.absent = [n for n in OUTPUTS if not (ROOT / n).exists()]
 
     def assert_unchanged(self):
-        after = docs_digest()
+        after = tree_digest(DOCS)
         changed = sorted(k for k in set(self.docs) | set(after) if self.docs.get(k) != after.get(k))
         assert not changed, f"the command wrote into the checkout's docs/: {changed}"
         made = [n for n in self.absent if (ROOT / n).exists()]

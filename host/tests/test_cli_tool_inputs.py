@@ -5,7 +5,6 @@ training, no firmware booted, no port opened), so each case takes a fraction of 
 its check removed, a case fails (another message, another status, or a 60 s timeout)."""
 from __future__ import annotations
 
-import hashlib
 import os
 import socket
 import struct
@@ -14,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from folder_digest import tree_digest
 
 BIPEDQ = [sys.executable, "-m", "bipedq.cli"]
 CAUSES = ("permission denied", "operation not permitted", "read-only")
@@ -29,12 +29,6 @@ terrain = ["flat"]
 seeds = [0]
 """
 RUN = "flat_caq-seed0"          # the one run SWEEP makes
-
-
-def tree_digest(folder: Path) -> dict[str, str]:
-    """Every path under folder: a file's sha256, a folder's "dir" (so a new empty one shows)."""
-    return {str(p.relative_to(folder)): "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*"))}
 
 
 def closed_port() -> str:

@@ -3,7 +3,6 @@ line naming the problem, exit status 2, no traceback, and the output folder as i
 into one folder cannot both write it; a resume refuses a log that is not the checkpoint's."""
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -14,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from bipedq import runlock
+from folder_digest import tree_digest
 from bipedq.training import read_checkpoint, read_log
 
 BIPEDQ = [sys.executable, "-m", "bipedq.cli"]
@@ -23,11 +23,6 @@ FLAT = ["--algo", "daq", "--terrain", "flat", "--episodes", "2"]
 def bipedq(*args, cwd: Path, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([*BIPEDQ, *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=120, **kw)
-
-
-def folder_digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 def assert_one_line_error(r: subprocess.CompletedProcess, *fragments: str) -> None:
@@ -78,11 +73,11 @@ def test_a_bad_input_is_one_line_exit_2_and_the_output_folder_unchanged(tmp_path
     out = tmp_path / "run"
     out.mkdir()
     (out / "notes.txt").write_text("the user's own file")
-    before = folder_digest(out)
+    before = tree_digest(out)
     args = (["--config", toml(tmp_path, body)] if body is not None else []) + flags
     r = bipedq("train", *args, "--out", out, cwd=tmp_path)
     assert_one_line_error(r, *fragments)
-    assert folder_digest(out) == before
+    assert tree_digest(out) == before
 
 
 def test_a_config_that_is_a_folder_or_binary_is_named(tmp_path):
@@ -159,9 +154,9 @@ def test_resume_refuses_a_log_that_is_not_the_checkpoints(tmp_path):
                              (lambda p: p.write_text("garbled\n1,2,3\n"), "not a training log"),
                              (lambda p: p.unlink(), "missing")):
         damage(out / "log.csv")
-        kept = folder_digest(out)
+        kept = tree_digest(out)
         assert_one_line_error(bipedq(*resume, cwd=tmp_path), "--resume", "log.csv", fragment)
-        assert folder_digest(out) == kept
+        assert tree_digest(out) == kept
     (out / "log.csv").write_text(good)
     assert bipedq(*resume, cwd=tmp_path).returncode == 0
 

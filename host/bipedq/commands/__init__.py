@@ -54,6 +54,17 @@ class _Positional(argparse.Action):
             setattr(namespace, self.dest, values)
 
 
+PORT_HELP = "serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)"
+BAUD_DEFAULT = 57600     # the BT-210 Bluetooth module's
+
+
+def add_link_arguments(p, baud: bool = True) -> None:
+    """--port (required) and, unless baud=False, --baud: how a command reaches the robot."""
+    p.add_argument("--port", required=True, help=PORT_HELP)
+    if baud:
+        p.add_argument("--baud", type=int, default=BAUD_DEFAULT, help="link baud rate (the BT-210's)")
+
+
 def add_table_argument(p, *, help: str, dest: str = "table") -> None:
     """The policy table, given once: positionally (TABLE) or as --table TABLE. Either lands in
     args.<dest> (a Path); both, or neither, is a usage error (exit 2)."""

@@ -5,14 +5,14 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from bipedq.commands import add_command
+    from bipedq.commands import add_command, add_link_arguments
     p = add_command(
         sub, "flash", help="flash firmware onto a CM-530 through the ROBOTIS bootloader",
         description="Load a firmware image into a CM-530's flash through the ROBOTIS bootloader "
         "(press the board's reset button when asked), then start it. Writes nothing on this machine.",
         examples=["bipedq flash --port /dev/ttyUSB0 firmware/.pio/build/cm530/firmware.bin",
                   "bipedq flash --port /dev/ttyUSB0 firmware/.pio/build/cm530/firmware.bin --wait 30 --no-run"])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
+    add_link_arguments(p, baud=False)
     p.add_argument("firmware", type=Path, help="raw binary linked at 0x08003000 (firmware/.pio/build/cm530/firmware.bin)")
     p.add_argument("--wait", type=float, default=15.0, metavar="S",
                    help="seconds to keep sending '#' while you press the board's reset button")

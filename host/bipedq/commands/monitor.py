@@ -5,7 +5,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from bipedq.commands import add_command
+    from bipedq.commands import add_command, add_link_arguments
     p = add_command(
         sub, "monitor", help="show live telemetry from the robot; --plot, --record FILE.csv",
         description="Show the robot's telemetry live: foot forces, the ZMP on the foot grid, state, "
@@ -14,8 +14,7 @@ def register(sub) -> None:
         examples=["bipedq monitor --port /dev/ttyUSB0",
                   "bipedq monitor --port /dev/ttyUSB0 --plot --record walk.csv   # plus a live ZMP trace",
                   "bipedq monitor --port socket://127.0.0.1:5530 --listen --frames 200 --quiet --record walk.csv"])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
-    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
+    add_link_arguments(p)
     p.add_argument("--divider", type=int, default=1, metavar="N",
                    help="one telemetry frame every N control cycles (0: leave the robot's setting)")
     p.add_argument("--plot", action="store_true", help="also open a live matplotlib view of the ZMP trace")

@@ -3,15 +3,14 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    from bipedq.commands import add_command
+    from bipedq.commands import add_command, add_link_arguments
     p = add_command(
         sub, "status", help="show the firmware, its table and the link counters",
         description="Ask the robot who its firmware is (version, board, schema and robot profile), "
         "which table is in force, and the link's health counters; prints one fact a line. Writes nothing.",
         examples=["bipedq status --port /dev/ttyUSB0",
                   "bipedq status --port socket://127.0.0.1:5530    # a HIL rig or the emulated CM-530"])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
-    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
+    add_link_arguments(p)
     p.set_defaults(func=run)
 
 

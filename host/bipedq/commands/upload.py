@@ -5,16 +5,15 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    from bipedq.commands import add_command, add_table_argument
+    from bipedq.commands import add_command, add_link_arguments, add_table_argument
     p = add_command(
         sub, "upload", help="upload a policy table (hello, windowed chunks, read-back, commit)",
         description="Send a policy table to the robot over its link in windowed chunks, read it back, "
         "and commit it: the robot walks it from the next gait cycle. Writes nothing on this machine.",
         examples=["bipedq upload --port /dev/ttyUSB0 runs/flat/table.bin",
                   "bipedq upload --port socket://127.0.0.1:5530 --table runs/flat/table.bin   # a HIL rig"])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
+    add_link_arguments(p)
     add_table_argument(p, help="the table written by `bipedq train`: a run folder DIR or its DIR/table.bin")
-    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
     p.add_argument("--window", type=int, metavar="N", help="chunks in flight (default: what the firmware offers)")
     p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each answer")
     p.add_argument("--retries", type=int, default=5, help="retries of a request that got no answer")

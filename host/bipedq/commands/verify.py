@@ -4,16 +4,15 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    from bipedq.commands import add_command, add_table_argument
+    from bipedq.commands import add_command, add_link_arguments, add_table_argument
     p = add_command(
         sub, "verify", help="read back the robot's active table and compare it with a file",
         description="Read the table in force on the robot back over the link and compare it byte for "
         "byte with a table file; exit status 2 and the first differing byte if they differ. Writes nothing.",
         examples=["bipedq verify --port /dev/ttyUSB0 runs/flat/table.bin",
                   "bipedq verify --port socket://127.0.0.1:5530 --table runs/flat/table.bin"])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL (/dev/ttyUSB0, socket://host:port)")
+    add_link_arguments(p)
     add_table_argument(p, help="the table to compare against: a run folder DIR or its DIR/table.bin")
-    p.add_argument("--baud", type=int, default=57600, help="link baud rate (the BT-210's)")
     p.set_defaults(func=run)
 
 
